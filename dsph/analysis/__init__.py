@@ -1,0 +1,1 @@
+"""Post-processing on distributed particles: sampling, validation measures."""

@@ -1,0 +1,24 @@
+"""Case builders: turn a resolved case description into the particles one rank owns.
+
+Each builder module declares the keys of its own case-file section and a class with
+``domain()``, ``reference_scales()``, ``build(rank, slab)`` and optional diagnostics and
+validation output.
+"""
+
+from __future__ import annotations
+
+from dsph.cases import cavity, periodic_box, poiseuille
+from dsph.cases.base import Case, InitialParticles
+
+BUILDER_CLASSES: dict[str, type[Case]] = {
+    "poiseuille": poiseuille.Poiseuille,
+    "cavity": cavity.Cavity,
+    "periodic_box": periodic_box.PeriodicBox,
+}
+
+
+def make_case(cfg) -> Case:
+    return BUILDER_CLASSES[cfg.builder](cfg)
+
+
+__all__ = ["Case", "InitialParticles", "make_case", "BUILDER_CLASSES"]

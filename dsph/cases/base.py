@@ -1,0 +1,68 @@
+"""What every case builder provides."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dsph.config import Config
+from dsph.domain import Domain
+from dsph.physics.kernels import kernel_spec
+
+
+@dataclass
+class InitialParticles:
+    """Particles of one slab as a builder makes them."""
+
+    ids: np.ndarray
+    x: np.ndarray
+    kind: np.ndarray
+    u: np.ndarray
+    wall_u: np.ndarray
+
+
+class Case:
+    """Base class: a geometry, initial state, reference scales and validation hooks."""
+
+    def __init__(self, cfg: Config) -> None:
+        self.cfg = cfg
+        self.dim = cfg.dim
+        self.params: dict[str, Any] = cfg[cfg.builder]
+        spec = kernel_spec(cfg["sph"]["kernel"])
+        self.support = spec.support
+
+    # geometry ---------------------------------------------------------------
+    @property
+    def dx(self) -> float:
+        raise NotImplementedError
+
+    def wall_layers(self) -> int:
+        """Wall ghost layers: enough to fill the kernel support k h (§4.1)."""
+        h = self.cfg["sph"]["h_over_dx"]
+        return int(math.ceil(self.support * h - 1e-9))
+
+    def domain(self) -> Domain:
+        raise NotImplementedError
+
+    def reference_scales(self) -> tuple[float, float]:
+        """(U_ref, L_ref) for the sound speed (3.68)."""
+        raise NotImplementedError
+
+    def build(self, rank: int, slab: tuple[float, float], axis: int) -> InitialParticles:
+        raise NotImplementedError
+
+    # diagnostics and validation ----------------------------------------------
+    def diagnostics(self, sim) -> dict[str, float]:
+        """Case-specific columns of diagnostics.csv (global values, collective call)."""
+        return {}
+
+    def on_snapshot(self, sim) -> None:
+        """Called collectively after each snapshot."""
+
+    def finish(self, sim, outdir: Path) -> dict[str, Any]:
+        """Called collectively at the end of a run; returns a summary (rank 0 writes it)."""
+        return {}

@@ -1,0 +1,154 @@
+"""Lid-driven square cavity (§4.2), compared with Ghia, Ghia & Shin (1982).
+
+Fluid in [0, L]^2 surrounded by wall ghosts k h thick; the top wall (y > L, corners included)
+slides with U_lid along x. The viscosity follows from the Reynolds number, mu = rho U_lid L / Re.
+Velocity profiles on the vertical (x = L/2) and horizontal (y = L/2) centrelines are sampled with
+Shepard interpolation (3.36) and compared with Ghia's tabulated values at their interior points
+(the tabulated end points are the boundary conditions themselves and are left out).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dsph.analysis.sampling import shepard_sample
+from dsph.cases.base import Case, InitialParticles
+from dsph.config import Key, positive, register_builder_schema, register_derived_key
+from dsph.domain import Domain
+from dsph.geometry.lattice import lattice_in_slab
+from dsph.particles import FLUID, WALL
+
+SCHEMA = {
+    "length": Key("float", 1.0, "side L of the cavity [m]", check=positive),
+    "resolution": Key("int", 100, "particles along a side, L / dx",
+                      check=lambda v: None if v >= 8 else "must be >= 8"),
+    "reynolds": Key("float", 100.0, "Re = rho U_lid L / mu; Ghia's data exist for 100, 400 "
+                    "and 1000", check=positive),
+    "lid_velocity": Key("float", 1.0, "lid speed U_lid [m/s]", check=positive),
+}
+register_builder_schema("cavity", SCHEMA)
+
+
+def _viscosity_from_reynolds(data: dict[str, dict[str, Any]]) -> None:
+    p = data["cavity"]
+    data["fluid"]["viscosity"] = (data["fluid"]["density"] * p["lid_velocity"]
+                                  * p["length"] / p["reynolds"])
+
+
+register_derived_key("cavity", "fluid", "viscosity", _viscosity_from_reynolds)
+
+
+def ghia_data(re: float) -> dict[str, np.ndarray] | None:
+    """Ghia et al. (1982) centreline data for Re, or None if Re is not tabulated."""
+    text = resources.files("dsph.data").joinpath("ghia1982.csv").read_text()
+    out: dict[str, list[tuple[float, float]]] = {}
+    for row in csv.DictReader(text.splitlines()):
+        if float(row["re"]) == re:
+            out.setdefault(row["line"], []).append((float(row["coord"]), float(row["value"])))
+    if not out:
+        return None
+    return {k: np.array(sorted(v)) for k, v in out.items()}
+
+
+class Cavity(Case):
+    def __init__(self, cfg) -> None:
+        super().__init__(cfg)
+        p = self.params
+        self.L = p["length"]
+        self.n = p["resolution"]
+        self.U = p["lid_velocity"]
+        self.re = p["reynolds"]
+        self.nw = self.wall_layers()
+        self.ghia = ghia_data(self.re)
+
+    @property
+    def dx(self) -> float:
+        return self.L / self.n
+
+    def domain(self) -> Domain:
+        e = self.nw * self.dx
+        return Domain(lo=(-e, -e), hi=(self.L + e, self.L + e), periodic=(False, False))
+
+    def reference_scales(self) -> tuple[float, float]:
+        return self.U, self.L
+
+    def build(self, rank: int, slab: tuple[float, float], axis: int) -> InitialParticles:
+        m = self.n + 2 * self.nw
+        ids, x = lattice_in_slab((m, m), self.domain().lo, self.dx, axis, slab)
+        inside = (x > 0.0).all(axis=1) & (x < self.L).all(axis=1)
+        kind = np.where(inside, FLUID, WALL)
+        wall_u = np.zeros_like(x)
+        wall_u[(kind == WALL) & (x[:, 1] > self.L), 0] = self.U
+        return InitialParticles(ids=ids, x=x, kind=kind, u=np.zeros_like(x), wall_u=wall_u)
+
+    # ------------------------------------------------------------------ validation
+    def sample_centrelines(self, sim, coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """u(x = L/2, y = coords) and v(x = coords, y = L/2), normalised by U_lid."""
+        P = sim.particles
+        f = P.kind == FLUID
+        fields = sim.current_fields()
+        num = sim.num
+        c = coords * self.L
+        half = np.full_like(c, 0.5 * self.L)
+        pts = np.concatenate([np.column_stack([half, c]), np.column_stack([c, half])])
+        vals = shepard_sample(sim.comm, pts, P.x[f], P.u[f], fields.number_density[f],
+                              num.h, num.kernel_id, num.alpha, num.support)
+        k = len(coords)
+        return vals[:k, 0] / self.U, vals[k:, 1] / self.U
+
+    def ghia_rms(self, sim) -> tuple[float, float]:
+        """RMS difference to Ghia's interior points on both centrelines, in units of U_lid."""
+        g = self.ghia
+        assert g is not None
+        ug, vg = g["u_vertical"], g["v_horizontal"]
+        ui = (ug[:, 0] > 0) & (ug[:, 0] < 1)
+        vi = (vg[:, 0] > 0) & (vg[:, 0] < 1)
+        u_sph, _ = self.sample_centrelines(sim, ug[ui, 0])
+        _, v_sph = self.sample_centrelines(sim, vg[vi, 0])
+        return (float(np.sqrt(np.mean((u_sph - ug[ui, 1]) ** 2))),
+                float(np.sqrt(np.mean((v_sph - vg[vi, 1]) ** 2))))
+
+    def diagnostics(self, sim) -> dict[str, float]:
+        if self.ghia is None:
+            return {}
+        ru, rv = self.ghia_rms(sim)
+        return {"ghia_rms_u": ru, "ghia_rms_v": rv}
+
+    def finish(self, sim, outdir: Path) -> dict[str, Any]:
+        coords = np.linspace(0.5 / self.n, 1 - 0.5 / self.n, 4 * self.n)
+        u_line, v_line = self.sample_centrelines(sim, coords)
+        summary: dict[str, Any] = {"case": "cavity", "reynolds": self.re,
+                                   "resolution": self.n, "time": sim.time}
+        if self.ghia is not None:
+            summary["ghia_rms_u"], summary["ghia_rms_v"] = self.ghia_rms(sim)
+        if sim.rank == 0:
+            (outdir / "validation.json").write_text(json.dumps(summary, indent=2) + "\n")
+            self._plot(outdir / "validation.png", coords, u_line, v_line, sim.time)
+        return summary
+
+    def _plot(self, path: Path, coords, u_line, v_line, t: float) -> None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(5.5, 5))
+        ax.plot(u_line, coords, "b-", label="SPH $U_1(X_1=L/2)$")
+        ax.plot(coords, v_line, "k-", label="SPH $U_2(X_2=L/2)$")
+        if self.ghia is not None:
+            ug, vg = self.ghia["u_vertical"], self.ghia["v_horizontal"]
+            ax.plot(ug[:, 1], ug[:, 0], "rs", ms=4, mfc="none", label="Ghia et al. (1982) u")
+            ax.plot(vg[:, 0], vg[:, 1], "gs", ms=4, mfc="none", label="Ghia et al. (1982) v")
+        ax.set_xlabel("$U/U_{lid}$  or  $X_1/L$")
+        ax.set_ylabel("$X_2/L$  or  $U_2/U_{lid}$")
+        ax.set_title(f"Lid-driven cavity, Re = {self.re:g}, L/dx = {self.n}, t = {t:.3g} s")
+        ax.legend(fontsize=7, loc="lower right")
+        fig.tight_layout()
+        fig.savefig(path, dpi=130)
+        plt.close(fig)

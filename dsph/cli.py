@@ -1,0 +1,84 @@
+"""``dsph run CASE.toml`` and ``dsph check CASE.toml``; works under ``mpiexec -n N``."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+from dsph import __version__
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="dsph", description="MPI-parallel SPH for pore-scale flow")
+    p.add_argument("--version", action="version", version=f"dsph {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+    for name, text in (("run", "run a case"), ("check", "validate a case and print it "
+                                                         "fully resolved, without running")):
+        s = sub.add_parser(name, help=text)
+        s.add_argument("case", help="case file (TOML)")
+        s.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                       help="override a case-file key (repeatable)")
+        if name == "run":
+            s.add_argument("--out", help="output directory (overrides output.directory)")
+            s.add_argument("--max-steps", type=int, help="stop after this many steps")
+            s.add_argument("--t-end", type=float, help="stop at this simulated time [s]")
+    return p
+
+
+def _setup_logging(rank: int) -> None:
+    logging.basicConfig(
+        level=logging.INFO if rank == 0 else logging.WARNING,
+        format=f"[dsph rank {rank}] %(levelname)s %(message)s", stream=sys.stderr)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    from mpi4py import MPI
+
+    comm = MPI.COMM_WORLD
+    rank = comm.Get_rank()
+    _setup_logging(rank)
+    from dsph.config import ConfigError, load
+    from dsph.parallel.decomposition import DecompositionError
+    from dsph.run import OutputError, RunLimits, derived_numbers, run
+    from dsph.solver import SimulationError
+
+    try:
+        overrides = list(args.set)
+        if getattr(args, "max_steps", None) is not None:
+            if args.max_steps < 0:
+                raise ConfigError(f"--max-steps: must be >= 0, got {args.max_steps}")
+        if getattr(args, "t_end", None) is not None:
+            if not args.t_end > 0:
+                raise ConfigError(f"--t-end: must be > 0, got {args.t_end}")
+            overrides.append(f"time.t_end={args.t_end!r}")
+        cfg = load(args.case, overrides)
+        if args.command == "check":
+            from dsph.cases import make_case
+
+            derived = derived_numbers(cfg, make_case(cfg))
+            if rank == 0:
+                print(cfg.to_toml())
+                print("# derived")
+                for k, v in derived.items():
+                    print(f"# {k} = {v:.6g}")
+            return 0
+        outdir = Path(args.out or cfg["output"]["directory"])
+        max_steps = args.max_steps if args.max_steps is not None else cfg["time"]["max_steps"]
+        run(comm, cfg, outdir, RunLimits(cfg["time"]["t_end"], max_steps))
+        return 0
+    except (ConfigError, DecompositionError, OutputError) as err:
+        if rank == 0:
+            print(f"dsph: error: {err}", file=sys.stderr)
+        return 2
+    except SimulationError as err:
+        print(f"dsph: simulation stopped: {err}", file=sys.stderr)
+        if comm.Get_size() > 1:
+            comm.Abort(3)
+        return 3
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Particle geometry: lattices now; sphere and fibre packings and image import to come."""

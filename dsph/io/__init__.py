@@ -1,0 +1,1 @@
+"""Output: parallel HDF5 snapshots with an XDMF index, and the diagnostics time series."""

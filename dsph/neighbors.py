@@ -1,0 +1,135 @@
+"""Cell-linked list and neighbour lists (numba).
+
+Cells form a Cartesian grid of edge >= k h whose cell boundaries are the same on every rank
+(a rank's grid is a window of one global grid, with an empty padding layer on every side). Inside a
+cell, particles are ordered by (global id, periodic-image code). The neighbours of a particle are
+therefore visited in an order that does not depend on how the domain is decomposed, which is what
+makes one-rank and many-rank runs bit-identical.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from dsph.physics.kernels import shape
+
+FLUID = 0
+WALL = 1
+
+
+def stencil_offsets(ncell: np.ndarray) -> np.ndarray:
+    """Linear index offsets of the 3^dim cells around a cell (fixed, decomposition-free order)."""
+    dim = len(ncell)
+    strides = np.ones(dim, dtype=np.int64)
+    for a in range(1, dim):
+        strides[a] = strides[a - 1] * ncell[a - 1]
+    offsets = []
+    for combo in np.ndindex(*(3,) * dim):
+        offsets.append(sum((c - 1) * s for c, s in zip(combo[::-1], strides)))
+    return np.array(offsets, dtype=np.int64)
+
+
+@numba.njit(cache=True)
+def bin_particles(x, origin, inv_cell, first_cell, ncell):
+    """Local linear cell index of each particle; second value: first particle off the grid or -1.
+
+    The global cell index floor((x - origin) / cell) is computed from global constants and the
+    local window subtracted as an integer, so that the binning is identical on every rank.
+    """
+    n, dim = x.shape
+    cell = np.empty(n, dtype=np.int64)
+    bad = -1
+    for i in range(n):
+        c = 0
+        stride = 1
+        for a in range(dim):
+            k = np.int64(math.floor((x[i, a] - origin[a]) * inv_cell)) - first_cell[a]
+            if k < 1 or k > ncell[a] - 2:
+                if bad < 0:
+                    bad = i
+                k = 1
+            c += k * stride
+            stride *= ncell[a]
+        cell[i] = c
+    return cell, bad
+
+
+@numba.njit(cache=True)
+def sort_into_cells(cell, key_id, key_image, ncells_total):
+    """Counting sort by cell, then by (id, image) inside each cell. Returns (order, cell_start)."""
+    n = cell.size
+    start = np.zeros(ncells_total + 1, dtype=np.int64)
+    for i in range(n):
+        start[cell[i] + 1] += 1
+    for c in range(ncells_total):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    order = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        c = cell[i]
+        order[fill[c]] = i
+        fill[c] += 1
+    for c in range(ncells_total):
+        lo = start[c]
+        hi = start[c + 1]
+        for k in range(lo + 1, hi):
+            cur = order[k]
+            m = k - 1
+            while m >= lo and (
+                key_id[order[m]] > key_id[cur]
+                or (key_id[order[m]] == key_id[cur] and key_image[order[m]] > key_image[cur])
+            ):
+                order[m + 1] = order[m]
+                m -= 1
+            order[m + 1] = cur
+    return order, start
+
+
+@numba.njit(cache=True)
+def build_neighbour_lists(
+    x, kind, cell, cell_start, stencil, targets, cutoff, h, kernel_id, alpha, nbr_start, nbr
+):
+    """Neighbour lists (CSR) of `targets`, and their number density (3.40) in passing.
+
+    Arrays are in cell-sorted order. Fluid targets list every neighbour within the cutoff; wall
+    targets list fluid neighbours only (all the wall extrapolation needs). The particle itself is
+    not listed but counted in the number density. Returns (number_density, pairs_needed):
+    if pairs_needed > nbr.size the lists are incomplete and the caller must retry larger.
+    """
+    n_t = targets.size
+    dim = x.shape[1]
+    rc2 = cutoff * cutoff
+    inv_h = 1.0 / h
+    norm = alpha / h**dim
+    w0 = norm * shape(0.0, kernel_id)
+    nd = np.zeros(n_t)
+    cap = nbr.size
+    count = 0
+    nbr_start[0] = 0
+    for t in range(n_t):
+        i = targets[t]
+        fluid_target = kind[i] == FLUID
+        acc = w0
+        c = cell[i]
+        for s in range(stencil.size):
+            cc = c + stencil[s]
+            for k in range(cell_start[cc], cell_start[cc + 1]):
+                if k == i:
+                    continue
+                if not fluid_target and kind[k] != FLUID:
+                    continue
+                r2 = 0.0
+                for a in range(dim):
+                    d = x[i, a] - x[k, a]
+                    r2 += d * d
+                if r2 < rc2:
+                    if count < cap:
+                        nbr[count] = k
+                    count += 1
+                    acc += norm * shape(math.sqrt(r2) * inv_h, kernel_id)
+        nbr_start[t + 1] = count
+        nd[t] = acc
+    return nd, count

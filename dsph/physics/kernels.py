@@ -1,0 +1,130 @@
+"""Smoothing kernels of §3.3: quintic B-spline and Wendland C4.
+
+W(r, h) = alpha_n / h^n * W~(q) and dW/dr = alpha_n / h^(n+1) * dW~/dq with q = r / h.
+
+- quintic (Schoenberg B-spline), support k = 3, h = 1.45 dx:
+  W~(q) = (3-q)^5_+ - 6 (2-q)^5_+ + 15 (1-q)^5_+,
+  alpha_1 = 1/120, alpha_2 = 7/(478 pi), alpha_3 = 1/(120 pi).
+- Wendland C4, support k = 2, h = 1.7 dx:
+  W~(q) = (1 - q/2)^6_+ (3 + 9 q + 35/4 q^2),
+  alpha_2 = 3/(4 pi), alpha_3 = 165/(256 pi).
+  (The 1D Wendland C4 is a different polynomial; only 2D and 3D are provided.)
+
+Kernels are selected by a small integer so that numba loops can branch on it cheaply.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+QUINTIC = 0
+WENDLAND_C4 = 1
+
+_NAMES = {"quintic": QUINTIC, "wendland_c4": WENDLAND_C4}
+
+
+@dataclass(frozen=True)
+class KernelSpec:
+    """What a kernel is, for the Python side: id for the numba loops, support, default h/dx."""
+
+    name: str
+    kernel_id: int
+    support: float  # k: W vanishes for q >= k
+    h_over_dx: float  # the thesis' default smoothing length in units of dx_0
+
+
+KERNELS = {
+    "quintic": KernelSpec("quintic", QUINTIC, 3.0, 1.45),
+    "wendland_c4": KernelSpec("wendland_c4", WENDLAND_C4, 2.0, 1.7),
+}
+
+
+def kernel_spec(name: str) -> KernelSpec:
+    try:
+        return KERNELS[name]
+    except KeyError:
+        raise ValueError(
+            f"unknown kernel {name!r}; choose one of {sorted(KERNELS)}"
+        ) from None
+
+
+def normalisation(kernel_id: int, dim: int) -> float:
+    """alpha_n of §3.3."""
+    if kernel_id == QUINTIC:
+        return {1: 1.0 / 120.0, 2: 7.0 / (478.0 * math.pi), 3: 1.0 / (120.0 * math.pi)}[dim]
+    if kernel_id == WENDLAND_C4:
+        if dim == 1:
+            raise ValueError("the Wendland C4 kernel is defined here for 2D and 3D only")
+        return {2: 3.0 / (4.0 * math.pi), 3: 165.0 / (256.0 * math.pi)}[dim]
+    raise ValueError(f"unknown kernel id {kernel_id}")
+
+
+@numba.njit(cache=True, inline="always")
+def shape(q: float, kernel_id: int) -> float:
+    """Dimensionless W~(q)."""
+    if kernel_id == QUINTIC:
+        w = 0.0
+        if q < 3.0:
+            t = 3.0 - q
+            w += t * t * t * t * t
+            if q < 2.0:
+                t = 2.0 - q
+                w -= 6.0 * t * t * t * t * t
+                if q < 1.0:
+                    t = 1.0 - q
+                    w += 15.0 * t * t * t * t * t
+        return w
+    if q >= 2.0:
+        return 0.0
+    s = 1.0 - 0.5 * q
+    s2 = s * s
+    return s2 * s2 * s2 * (3.0 + 9.0 * q + 8.75 * q * q)
+
+
+@numba.njit(cache=True, inline="always")
+def shape_derivative(q: float, kernel_id: int) -> float:
+    """dW~/dq."""
+    if kernel_id == QUINTIC:
+        d = 0.0
+        if q < 3.0:
+            t = 3.0 - q
+            d -= 5.0 * t * t * t * t
+            if q < 2.0:
+                t = 2.0 - q
+                d += 30.0 * t * t * t * t
+                if q < 1.0:
+                    t = 1.0 - q
+                    d -= 75.0 * t * t * t * t
+        return d
+    if q >= 2.0:
+        return 0.0
+    s = 1.0 - 0.5 * q
+    s2 = s * s
+    # d/dq [s^6 (3 + 9q + 35/4 q^2)] simplifies to -7 q (2 + 5 q) s^5
+    return -7.0 * q * (2.0 + 5.0 * q) * s2 * s2 * s
+
+
+@numba.njit(cache=True)
+def kernel_values(r: np.ndarray, h: float, kernel_id: int, alpha: float, dim: int) -> np.ndarray:
+    """W(r, h) for an array of distances (tests and diagnostics; pair loops inline shape())."""
+    out = np.empty_like(r)
+    norm = alpha / h**dim
+    for i in range(r.size):
+        out[i] = norm * shape(r[i] / h, kernel_id)
+    return out
+
+
+@numba.njit(cache=True)
+def kernel_derivatives(
+    r: np.ndarray, h: float, kernel_id: int, alpha: float, dim: int
+) -> np.ndarray:
+    """dW/dr for an array of distances."""
+    out = np.empty_like(r)
+    norm = alpha / h ** (dim + 1)
+    for i in range(r.size):
+        out[i] = norm * shape_derivative(r[i] / h, kernel_id)
+    return out

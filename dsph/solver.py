@@ -1,0 +1,338 @@
+"""The time loop: force evaluation (thesis Algorithm 2), predictor-corrector (3.64-3.66),
+periodic wrap, migration, checks and output cadence. The only module that sequences the
+parallel layer and the numba kernels."""
+
+from __future__ import annotations
+
+import logging
+import math
+import time as wallclock
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from mpi4py import MPI
+
+from dsph.domain import Domain
+from dsph.neighbors import (
+    bin_particles,
+    build_neighbour_lists,
+    sort_into_cells,
+    stencil_offsets,
+)
+from dsph.parallel import exchange
+from dsph.parallel.decomposition import Slabs
+from dsph.particles import FLUID, WALL, Particles
+from dsph.physics import eos, single_phase, walls
+from dsph.physics.kernels import normalisation
+
+log = logging.getLogger("dsph.solver")
+
+
+class SimulationError(RuntimeError):
+    """The run cannot go on (a particle escaped, a field went NaN, ...)."""
+
+
+@dataclass(frozen=True)
+class Numerics:
+    """Scalars every kernel call needs."""
+
+    dim: int
+    dx: float
+    h: float
+    kernel_id: int
+    support: float  # k
+    body: np.ndarray  # (dim,)
+    p0: float
+    dt: float
+    skin: float  # fraction of k h
+
+    @property
+    def cutoff(self) -> float:
+        return self.support * self.h
+
+    @property
+    def halo_width(self) -> float:
+        return self.cutoff * (1.0 + self.skin)
+
+    @property
+    def alpha(self) -> float:
+        return normalisation(self.kernel_id, self.dim)
+
+
+@dataclass
+class Fields:
+    """What one force evaluation leaves behind for the owned particles (output, diagnostics)."""
+
+    acc: np.ndarray
+    pressure: np.ndarray
+    number_density: np.ndarray
+    pairs: int
+
+
+@dataclass
+class CellGrid:
+    """One rank's window onto the global cell grid."""
+
+    origin: np.ndarray
+    cell: float
+    first: np.ndarray  # global index of the window's first (padding) cell per axis
+    ncell: np.ndarray
+    stencil: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.stencil = stencil_offsets(self.ncell)
+
+    @property
+    def total(self) -> int:
+        return int(np.prod(self.ncell))
+
+
+def make_grid(domain: Domain, slabs: Slabs, rank: int, num: Numerics) -> CellGrid:
+    cell = num.cutoff
+    width = num.halo_width
+    origin = np.asarray(domain.lo, dtype=float) - 2.0 * width
+    first = np.zeros(domain.dim, dtype=np.int64)
+    ncell = np.zeros(domain.dim, dtype=np.int64)
+    for a in range(domain.dim):
+        if a == slabs.axis:
+            wlo, whi = slabs.slab(rank)
+        else:
+            wlo, whi = domain.lo[a], domain.hi[a]
+        wlo -= width
+        whi += width
+        f = math.floor((wlo - origin[a]) / cell) - 1
+        last = math.floor((whi - origin[a]) / cell) + 1
+        first[a] = f
+        ncell[a] = last - f + 1
+    return CellGrid(origin=origin, cell=cell, first=first, ncell=ncell)
+
+
+class Simulation:
+    """Particles of one rank plus everything needed to advance them."""
+
+    def __init__(self, comm: MPI.Comm, particles: Particles, domain: Domain, slabs: Slabs,
+                 num: Numerics) -> None:
+        self.comm = comm
+        self.rank = comm.Get_rank()
+        self.particles = particles
+        self.domain = domain
+        self.slabs = slabs
+        self.num = num
+        self.grid = make_grid(domain, slabs, self.rank, num)
+        self.step = 0
+        self._capacity = 0
+        self._cached: Fields | None = None  # forces at the current state, reused by step()
+        self.last: Fields | None = None
+
+    @property
+    def time(self) -> float:
+        return self.step * self.num.dt
+
+    # ------------------------------------------------------------------ force evaluation
+    def evaluate(self, x: np.ndarray, u: np.ndarray) -> Fields:
+        """Accelerations of the owned particles at positions x and velocities u."""
+        comm, num, P = self.comm, self.num, self.particles
+        n_own = P.n
+        plan = exchange.plan_halo(comm, x, self.slabs, self.domain, num.halo_width)
+        idx = plan.index
+        halo_f = exchange.alltoallv(
+            comm,
+            np.column_stack([x[idx] + plan.shift, u[idx], P.m[idx], P.mu[idx]]),
+            plan.send_rows, plan.recv_rows)
+        halo_i = exchange.alltoallv(
+            comm, np.column_stack([P.id[idx], P.kind[idx], plan.code]),
+            plan.send_rows, plan.recv_rows)
+        d = num.dim
+        home = exchange.image_code((0,) * d)
+        X = np.concatenate([x, halo_f[:, :d]])
+        ids = np.concatenate([P.id, halo_i[:, 0]])
+        codes = np.concatenate([np.full(n_own, home, dtype=np.int64), halo_i[:, 2]])
+        g = self.grid
+        cell, bad = bin_particles(X, g.origin, 1.0 / g.cell, g.first, g.ncell)
+        if bad >= 0:
+            self._off_grid(X, ids, bad, n_own)
+        order, cell_start = sort_into_cells(cell, ids, codes, g.total)
+        inv = np.empty_like(order)
+        inv[order] = np.arange(order.size)
+
+        xs = np.ascontiguousarray(X[order])
+        vs = np.ascontiguousarray(np.concatenate([u, halo_f[:, d:2 * d]])[order])
+        ms = np.concatenate([P.m, halo_f[:, 2 * d]])[order]
+        mus = np.concatenate([P.mu, halo_f[:, 2 * d + 1]])[order]
+        kinds = np.concatenate([P.kind, halo_i[:, 1]])[order]
+        cells = cell[order]
+
+        own_fluid = np.flatnonzero(P.kind == FLUID)
+        own_wall = np.flatnonzero(P.kind == WALL)
+        fluid_t = inv[own_fluid]
+        wall_t = inv[own_wall]
+        targets = np.concatenate([fluid_t, wall_t])
+        nf = fluid_t.size
+
+        nbr_start, nbr, nd_t = self._neighbours(xs, kinds, cells, cell_start, targets)
+
+        nds = np.zeros(xs.shape[0])
+        ps = np.zeros(xs.shape[0])
+        nds[fluid_t] = nd_t[:nf]
+        p_f = np.empty(nf)
+        eos.pressure_from_number_density(nd_t[:nf], P.m[own_fluid], P.rho0[own_fluid],
+                                         P.c2[own_fluid], num.p0, p_f)
+        ps[fluid_t] = p_f
+
+        send_pos = inv[idx]
+        recv_pos = inv[n_own:]
+        got = exchange.alltoallv(comm, np.column_stack([nds[send_pos], ps[send_pos]]),
+                                 plan.send_rows, plan.recv_rows)
+        nds[recv_pos] = got[:, 0]
+        ps[recv_pos] = got[:, 1]
+
+        walls.extrapolate_wall_ghosts(
+            wall_t, nbr_start[nf:], nbr, xs, ps, nds, vs, ms,
+            P.rho0[own_wall], P.c2[own_wall], P.wall_u[own_wall], P.wall_acc[own_wall],
+            num.body, num.p0, num.h, num.kernel_id, num.alpha)
+
+        got = exchange.alltoallv(
+            comm, np.column_stack([ps[send_pos], nds[send_pos], vs[send_pos]]),
+            plan.send_rows, plan.recv_rows)
+        ps[recv_pos] = got[:, 0]
+        nds[recv_pos] = got[:, 1]
+        vs[recv_pos] = got[:, 2:]
+
+        acc_t = np.empty((nf, d))
+        single_phase.accelerations(
+            fluid_t, nbr_start[:nf + 1], nbr, xs, vs, ps, nds, ms, mus, kinds, num.body,
+            num.h, num.kernel_id, num.alpha, acc_t)
+        acc = np.zeros((n_own, d))
+        acc[own_fluid] = acc_t
+        own_pos = inv[:n_own]
+        return Fields(acc=acc, pressure=ps[own_pos], number_density=nds[own_pos],
+                      pairs=int(nbr_start[nf]))
+
+    def _neighbours(self, xs, kinds, cells, cell_start, targets):
+        num = self.num
+        if self._capacity == 0:
+            per = int(1.5 * (2 * num.cutoff / num.dx + 1) ** num.dim) + 8
+            self._capacity = max(1024, targets.size * per)
+        while True:
+            nbr_start = np.empty(targets.size + 1, dtype=np.int64)
+            nbr = np.empty(self._capacity, dtype=np.int64)
+            nd_t, needed = build_neighbour_lists(
+                xs, kinds, cells, cell_start, self.grid.stencil, targets, num.cutoff,
+                num.h, num.kernel_id, num.alpha, nbr_start, nbr)
+            if needed <= self._capacity:
+                return nbr_start, nbr, nd_t
+            self._capacity = int(needed * 1.2) + 1024
+
+    def _off_grid(self, X: np.ndarray, ids: np.ndarray, bad: int, n_own: int) -> None:
+        who = "owned" if bad < n_own else "halo"
+        raise SimulationError(
+            f"step {self.step}, rank {self.rank}: {who} particle id {int(ids[bad])} at "
+            f"{np.array2string(X[bad], precision=6)} is outside the domain "
+            f"{self.domain.lo}..{self.domain.hi} (escaped through a wall?)")
+
+    # ------------------------------------------------------------------ time stepping
+    def current_fields(self) -> Fields:
+        """Fields at the current state; cached so the next step starts from them."""
+        if self._cached is None:
+            self._cached = self.evaluate(self.particles.x, self.particles.u)
+        return self._cached
+
+    def advance(self) -> None:
+        """One predictor-corrector step (3.64)-(3.66), then wrap, check and migrate."""
+        P, dt = self.particles, self.num.dt
+        x0, u0 = P.x, P.u
+        a0 = self.current_fields().acc
+        u_pred = u0 + 0.5 * dt * a0
+        x_pred = x0 + 0.5 * dt * u_pred
+        mid = self.evaluate(x_pred, u_pred)
+        u_half = u0 + 0.5 * dt * mid.acc
+        x_half = x0 + 0.5 * dt * u_half
+        u1 = 2.0 * u_half - u0
+        x1 = 2.0 * x_half - x0
+        self._check_step(x0, x1, u1)
+        self.domain.wrap(x1)
+        P.arrays["x"] = x1
+        P.arrays["u"] = u1
+        self.last = mid
+        self._cached = None
+        self.step += 1
+        self.migrate()
+
+    def _check_step(self, x0: np.ndarray, x1: np.ndarray, u1: np.ndarray) -> None:
+        move = np.max(np.abs(x1 - x0), initial=0.0)
+        finite = np.isfinite(x1).all() and np.isfinite(u1).all()
+        ok = bool(finite and move < self.num.skin * self.num.cutoff)
+        if self.comm.allreduce(ok, op=MPI.LAND):
+            return
+        if not finite:
+            bad = np.flatnonzero(~(np.isfinite(x1).all(1) & np.isfinite(u1).all(1)))
+            if bad.size:
+                i = bad[0]
+                raise SimulationError(
+                    f"step {self.step + 1}, rank {self.rank}: particle id "
+                    f"{int(self.particles.id[i])} has a non-finite position or velocity")
+        elif move >= self.num.skin * self.num.cutoff:
+            i = int(np.argmax(np.abs(x1 - x0).max(axis=1)))
+            raise SimulationError(
+                f"step {self.step + 1}, rank {self.rank}: particle id "
+                f"{int(self.particles.id[i])} moved {move:.3g} m in one step, more than the "
+                f"halo skin {self.num.skin * self.num.cutoff:.3g} m; the flow is faster than "
+                f"the sound speed assumed in (3.68): raise sph.reference_velocity or lower "
+                f"time.dt")
+        raise SimulationError(f"step {self.step + 1}: another rank reported a bad particle")
+
+    def migrate(self) -> None:
+        """Hand fluid particles that left this slab to their new owner."""
+        P = self.particles
+        escaped = self.domain.outside(P.x) & (P.kind == FLUID)
+        if self.comm.allreduce(bool(escaped.any()), op=MPI.LOR):
+            if escaped.any():
+                i = int(np.flatnonzero(escaped)[0])
+                raise SimulationError(
+                    f"step {self.step}, rank {self.rank}: fluid particle id {int(P.id[i])} "
+                    f"escaped the domain at {np.array2string(P.x[i], precision=6)} "
+                    f"(through a wall: reduce dt or thicken the wall)")
+            raise SimulationError(f"step {self.step}: a fluid particle escaped on another rank")
+        dest = self.slabs.owner(P.x[:, self.slabs.axis])
+        dest[P.kind == WALL] = self.rank
+        leaving = np.flatnonzero(dest != self.rank)
+        order = np.argsort(dest[leaving], kind="stable")
+        leaving = leaving[order]
+        send_rows = np.bincount(dest[leaving], minlength=self.comm.Get_size()).astype(np.int64)
+        recv_rows = exchange.exchange_counts(self.comm, send_rows)
+        if self.comm.Get_size() == 1:
+            return
+        floats, ints = P.pack(leaving)
+        f_in = exchange.alltoallv(self.comm, floats, send_rows, recv_rows)
+        i_in = exchange.alltoallv(self.comm, ints, send_rows, recv_rows)
+        stay = np.ones(P.n, dtype=bool)
+        stay[leaving] = False
+        P.keep(stay)
+        P.extend(Particles.unpack(P.dim, f_in, i_in))
+
+    # ------------------------------------------------------------------ reductions
+    def global_count(self) -> int:
+        return int(self.comm.allreduce(self.particles.n, op=MPI.SUM))
+
+    def diagnostics(self) -> dict[str, float]:
+        """step, time, dt, kinetic_energy, max_speed, max_density_error (global)."""
+        P = self.particles
+        f = self.current_fields()
+        fluid = P.kind == FLUID
+        u = P.u[fluid]
+        ke = 0.5 * float(np.sum(P.m[fluid] * np.sum(u * u, axis=1)))
+        speed = float(np.sqrt(np.max(np.sum(u * u, axis=1), initial=0.0)))
+        derr = eos.density_error(f.number_density[fluid], P.m[fluid], P.rho0[fluid])
+        comm = self.comm
+        return {
+            "step": self.step,
+            "time": self.time,
+            "dt": self.num.dt,
+            "kinetic_energy": float(comm.allreduce(ke, op=MPI.SUM)),
+            "max_speed": float(comm.allreduce(speed, op=MPI.MAX)),
+            "max_density_error": float(comm.allreduce(derr, op=MPI.MAX)),
+        }
+
+
+ProgressHook = Callable[[Simulation], None]
