@@ -63,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(cfg.to_toml())
                 print("# derived")
                 for k, v in derived.items():
-                    print(f"# {k} = {v:.6g}")
+                    print(f"# derived {k} = {v:.6g}")
             return 0
         outdir = Path(args.out or cfg["output"]["directory"])
         max_steps = args.max_steps if args.max_steps is not None else cfg["time"]["max_steps"]

@@ -14,8 +14,6 @@ import math
 import numba
 import numpy as np
 
-from dsph.physics.kernels import shape
-
 FLUID = 0
 WALL = 1
 
@@ -28,11 +26,11 @@ def stencil_offsets(ncell: np.ndarray) -> np.ndarray:
         strides[a] = strides[a - 1] * ncell[a - 1]
     offsets = []
     for combo in np.ndindex(*(3,) * dim):
-        offsets.append(sum((c - 1) * s for c, s in zip(combo[::-1], strides)))
+        offsets.append(sum((c - 1) * s for c, s in zip(combo[::-1], strides, strict=True)))
     return np.array(offsets, dtype=np.int64)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def bin_particles(x, origin, inv_cell, first_cell, ncell):
     """Local linear cell index of each particle; second value: first particle off the grid or -1.
 
@@ -57,7 +55,7 @@ def bin_particles(x, origin, inv_cell, first_cell, ncell):
     return cell, bad
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def sort_into_cells(cell, key_id, key_image, ncells_total):
     """Counting sort by cell, then by (id, image) inside each cell. Returns (order, cell_start)."""
     n = cell.size
@@ -88,31 +86,25 @@ def sort_into_cells(cell, key_id, key_image, ncells_total):
     return order, start
 
 
-@numba.njit(cache=True)
-def build_neighbour_lists(
-    x, kind, cell, cell_start, stencil, targets, cutoff, h, kernel_id, alpha, nbr_start, nbr
-):
-    """Neighbour lists (CSR) of `targets`, and their number density (3.40) in passing.
+@numba.njit(cache=True, error_model="numpy")
+def build_neighbour_lists(x, kind, cell, cell_start, stencil, targets, cutoff, nbr_start, nbr):
+    """Neighbour lists (CSR) of `targets` within `cutoff`, in cell-sorted index space.
 
-    Arrays are in cell-sorted order. Fluid targets list every neighbour within the cutoff; wall
-    targets list fluid neighbours only (all the wall extrapolation needs). The particle itself is
-    not listed but counted in the number density. Returns (number_density, pairs_needed):
-    if pairs_needed > nbr.size the lists are incomplete and the caller must retry larger.
+    Fluid targets list every neighbour; wall targets list fluid neighbours only (all the wall
+    extrapolation needs). A particle is not its own neighbour. Returns the number of pairs
+    found: if it exceeds nbr.size the lists are incomplete and the caller retries larger.
     """
     n_t = targets.size
-    dim = x.shape[1]
+    three = x.shape[1] == 3
     rc2 = cutoff * cutoff
-    inv_h = 1.0 / h
-    norm = alpha / h**dim
-    w0 = norm * shape(0.0, kernel_id)
-    nd = np.zeros(n_t)
     cap = nbr.size
     count = 0
     nbr_start[0] = 0
     for t in range(n_t):
         i = targets[t]
         fluid_target = kind[i] == FLUID
-        acc = w0
+        xi0, xi1 = x[i, 0], x[i, 1]
+        xi2 = x[i, 2] if three else 0.0
         c = cell[i]
         for s in range(stencil.size):
             cc = c + stencil[s]
@@ -121,15 +113,12 @@ def build_neighbour_lists(
                     continue
                 if not fluid_target and kind[k] != FLUID:
                     continue
-                r2 = 0.0
-                for a in range(dim):
-                    d = x[i, a] - x[k, a]
-                    r2 += d * d
-                if r2 < rc2:
+                d0 = xi0 - x[k, 0]
+                d1 = xi1 - x[k, 1]
+                d2 = xi2 - x[k, 2] if three else 0.0
+                if d0 * d0 + d1 * d1 + d2 * d2 < rc2:
                     if count < cap:
                         nbr[count] = k
                     count += 1
-                    acc += norm * shape(math.sqrt(r2) * inv_h, kernel_id)
         nbr_start[t + 1] = count
-        nd[t] = acc
-    return nd, count
+    return count

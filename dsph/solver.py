@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import logging
 import math
-import time as wallclock
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -25,6 +24,7 @@ from dsph.parallel.decomposition import Slabs
 from dsph.particles import FLUID, WALL, Particles
 from dsph.physics import eos, single_phase, walls
 from dsph.physics.kernels import normalisation
+from dsph.physics.single_phase import number_density
 
 log = logging.getLogger("dsph.solver")
 
@@ -56,6 +56,11 @@ class Numerics:
         return self.cutoff * (1.0 + self.skin)
 
     @property
+    def list_skin(self) -> float:
+        """Extra radius of the neighbour lists, so the mid-step evaluation can reuse them."""
+        return 0.1 * self.h
+
+    @property
     def alpha(self) -> float:
         return normalisation(self.kernel_id, self.dim)
 
@@ -68,6 +73,27 @@ class Fields:
     pressure: np.ndarray
     number_density: np.ndarray
     pairs: int
+
+
+@dataclass
+class Neighbourhood:
+    """Halo membership, cell order and neighbour lists, built once per time step and reused
+    by both force evaluations of the step (positions move less than the list skin)."""
+
+    plan: exchange.HaloPlan
+    order: np.ndarray  # cell-sorted position -> index into [owned, halo]
+    send_pos: np.ndarray  # sorted positions of the rows this rank sends
+    recv_pos: np.ndarray  # sorted positions of the halo rows received
+    own_pos: np.ndarray  # sorted position of each owned particle
+    own_fluid: np.ndarray
+    own_wall: np.ndarray
+    fluid_t: np.ndarray  # sorted positions of the owned fluid (targets, first)
+    wall_t: np.ndarray  # sorted positions of the owned walls (targets, after the fluid)
+    nbr_start: np.ndarray
+    nbr: np.ndarray
+    kinds: np.ndarray
+    ms: np.ndarray
+    mus: np.ndarray
 
 
 @dataclass
@@ -123,6 +149,7 @@ class Simulation:
         self.step = 0
         self._capacity = 0
         self._cached: Fields | None = None  # forces at the current state, reused by step()
+        self._nb: Neighbourhood | None = None
         self.last: Fields | None = None
 
     @property
@@ -130,15 +157,14 @@ class Simulation:
         return self.step * self.num.dt
 
     # ------------------------------------------------------------------ force evaluation
-    def evaluate(self, x: np.ndarray, u: np.ndarray) -> Fields:
-        """Accelerations of the owned particles at positions x and velocities u."""
+    def build_neighbours(self, x: np.ndarray) -> Neighbourhood:
+        """Halo plan, cell sort and neighbour lists at positions x (cutoff k h + list skin)."""
         comm, num, P = self.comm, self.num, self.particles
         n_own = P.n
         plan = exchange.plan_halo(comm, x, self.slabs, self.domain, num.halo_width)
         idx = plan.index
         halo_f = exchange.alltoallv(
-            comm,
-            np.column_stack([x[idx] + plan.shift, u[idx], P.m[idx], P.mu[idx]]),
+            comm, np.column_stack([x[idx] + plan.shift, P.m[idx], P.mu[idx]]),
             plan.send_rows, plan.recv_rows)
         halo_i = exchange.alltoallv(
             comm, np.column_stack([P.id[idx], P.kind[idx], plan.code]),
@@ -155,73 +181,82 @@ class Simulation:
         order, cell_start = sort_into_cells(cell, ids, codes, g.total)
         inv = np.empty_like(order)
         inv[order] = np.arange(order.size)
-
         xs = np.ascontiguousarray(X[order])
-        vs = np.ascontiguousarray(np.concatenate([u, halo_f[:, d:2 * d]])[order])
-        ms = np.concatenate([P.m, halo_f[:, 2 * d]])[order]
-        mus = np.concatenate([P.mu, halo_f[:, 2 * d + 1]])[order]
         kinds = np.concatenate([P.kind, halo_i[:, 1]])[order]
-        cells = cell[order]
-
         own_fluid = np.flatnonzero(P.kind == FLUID)
         own_wall = np.flatnonzero(P.kind == WALL)
-        fluid_t = inv[own_fluid]
-        wall_t = inv[own_wall]
-        targets = np.concatenate([fluid_t, wall_t])
-        nf = fluid_t.size
+        targets = np.concatenate([inv[own_fluid], inv[own_wall]])
+        nbr_start, nbr = self._neighbours(xs, kinds, cell[order], cell_start, targets,
+                                          num.cutoff + num.list_skin)
+        return Neighbourhood(
+            plan=plan, order=order, send_pos=inv[idx], recv_pos=inv[n_own:],
+            own_pos=inv[:n_own], own_fluid=own_fluid, own_wall=own_wall,
+            fluid_t=inv[own_fluid], wall_t=inv[own_wall], nbr_start=nbr_start, nbr=nbr,
+            kinds=kinds, ms=np.concatenate([P.m, halo_f[:, d]])[order],
+            mus=np.concatenate([P.mu, halo_f[:, d + 1]])[order])
 
-        nbr_start, nbr, nd_t = self._neighbours(xs, kinds, cells, cell_start, targets)
+    def evaluate(self, x: np.ndarray, u: np.ndarray, nb: Neighbourhood) -> Fields:
+        """Accelerations of the owned particles at positions x and velocities u, with the
+        neighbour lists nb (built at positions no further than list_skin / 2 from x)."""
+        comm, num, P = self.comm, self.num, self.particles
+        plan = nb.plan
+        idx = plan.index
+        d = num.dim
+        moved = exchange.alltoallv(comm, np.column_stack([x[idx] + plan.shift, u[idx]]),
+                                   plan.send_rows, plan.recv_rows)
+        xs = np.ascontiguousarray(np.concatenate([x, moved[:, :d]])[nb.order])
+        vs = np.ascontiguousarray(np.concatenate([u, moved[:, d:]])[nb.order])
 
+        nf = nb.fluid_t.size
         nds = np.zeros(xs.shape[0])
         ps = np.zeros(xs.shape[0])
-        nds[fluid_t] = nd_t[:nf]
+        nd_f = number_density(nb.fluid_t, nb.nbr_start[:nf + 1], nb.nbr, xs, num.h,
+                              num.kernel_id, num.alpha)
+        nds[nb.fluid_t] = nd_f
         p_f = np.empty(nf)
-        eos.pressure_from_number_density(nd_t[:nf], P.m[own_fluid], P.rho0[own_fluid],
-                                         P.c2[own_fluid], num.p0, p_f)
-        ps[fluid_t] = p_f
+        f = nb.own_fluid
+        eos.pressure_from_number_density(nd_f, P.m[f], P.rho0[f], P.c2[f], num.p0, p_f)
+        ps[nb.fluid_t] = p_f
 
-        send_pos = inv[idx]
-        recv_pos = inv[n_own:]
-        got = exchange.alltoallv(comm, np.column_stack([nds[send_pos], ps[send_pos]]),
+        sp, rp = nb.send_pos, nb.recv_pos
+        got = exchange.alltoallv(comm, np.column_stack([nds[sp], ps[sp]]),
                                  plan.send_rows, plan.recv_rows)
-        nds[recv_pos] = got[:, 0]
-        ps[recv_pos] = got[:, 1]
+        nds[rp] = got[:, 0]
+        ps[rp] = got[:, 1]
 
+        w = nb.own_wall
         walls.extrapolate_wall_ghosts(
-            wall_t, nbr_start[nf:], nbr, xs, ps, nds, vs, ms,
-            P.rho0[own_wall], P.c2[own_wall], P.wall_u[own_wall], P.wall_acc[own_wall],
+            nb.wall_t, nb.nbr_start[nf:], nb.nbr, xs, ps, nds, vs, nb.ms,
+            P.rho0[w], P.c2[w], P.wall_u[w], P.wall_acc[w],
             num.body, num.p0, num.h, num.kernel_id, num.alpha)
 
-        got = exchange.alltoallv(
-            comm, np.column_stack([ps[send_pos], nds[send_pos], vs[send_pos]]),
-            plan.send_rows, plan.recv_rows)
-        ps[recv_pos] = got[:, 0]
-        nds[recv_pos] = got[:, 1]
-        vs[recv_pos] = got[:, 2:]
+        got = exchange.alltoallv(comm, np.column_stack([ps[sp], nds[sp], vs[sp]]),
+                                 plan.send_rows, plan.recv_rows)
+        ps[rp] = got[:, 0]
+        nds[rp] = got[:, 1]
+        vs[rp] = got[:, 2:]
 
         acc_t = np.empty((nf, d))
         single_phase.accelerations(
-            fluid_t, nbr_start[:nf + 1], nbr, xs, vs, ps, nds, ms, mus, kinds, num.body,
-            num.h, num.kernel_id, num.alpha, acc_t)
-        acc = np.zeros((n_own, d))
-        acc[own_fluid] = acc_t
-        own_pos = inv[:n_own]
-        return Fields(acc=acc, pressure=ps[own_pos], number_density=nds[own_pos],
-                      pairs=int(nbr_start[nf]))
+            nb.fluid_t, nb.nbr_start[:nf + 1], nb.nbr, xs, vs, ps, nds, nb.ms, nb.mus,
+            nb.kinds, num.body, num.h, num.kernel_id, num.alpha, acc_t)
+        acc = np.zeros((P.n, d))
+        acc[f] = acc_t
+        return Fields(acc=acc, pressure=ps[nb.own_pos], number_density=nds[nb.own_pos],
+                      pairs=int(nb.nbr_start[nf]))
 
-    def _neighbours(self, xs, kinds, cells, cell_start, targets):
+    def _neighbours(self, xs, kinds, cells, cell_start, targets, cutoff):
         num = self.num
         if self._capacity == 0:
-            per = int(1.5 * (2 * num.cutoff / num.dx + 1) ** num.dim) + 8
+            per = int(1.5 * (2 * cutoff / num.dx + 1) ** num.dim) + 8
             self._capacity = max(1024, targets.size * per)
         while True:
             nbr_start = np.empty(targets.size + 1, dtype=np.int64)
             nbr = np.empty(self._capacity, dtype=np.int64)
-            nd_t, needed = build_neighbour_lists(
-                xs, kinds, cells, cell_start, self.grid.stencil, targets, num.cutoff,
-                num.h, num.kernel_id, num.alpha, nbr_start, nbr)
+            needed = build_neighbour_lists(xs, kinds, cells, cell_start, self.grid.stencil,
+                                           targets, cutoff, nbr_start, nbr)
             if needed <= self._capacity:
-                return nbr_start, nbr, nd_t
+                return nbr_start, nbr
             self._capacity = int(needed * 1.2) + 1024
 
     def _off_grid(self, X: np.ndarray, ids: np.ndarray, bad: int, n_own: int) -> None:
@@ -235,7 +270,8 @@ class Simulation:
     def current_fields(self) -> Fields:
         """Fields at the current state; cached so the next step starts from them."""
         if self._cached is None:
-            self._cached = self.evaluate(self.particles.x, self.particles.u)
+            self._nb = self.build_neighbours(self.particles.x)
+            self._cached = self.evaluate(self.particles.x, self.particles.u, self._nb)
         return self._cached
 
     def advance(self) -> None:
@@ -245,7 +281,11 @@ class Simulation:
         a0 = self.current_fields().acc
         u_pred = u0 + 0.5 * dt * a0
         x_pred = x0 + 0.5 * dt * u_pred
-        mid = self.evaluate(x_pred, u_pred)
+        nb = self._nb
+        drift = float(np.max(np.abs(x_pred - x0), initial=0.0))
+        if 2.0 * self.comm.allreduce(drift, op=MPI.MAX) >= self.num.list_skin:
+            nb = self.build_neighbours(x_pred)
+        mid = self.evaluate(x_pred, u_pred, nb)
         u_half = u0 + 0.5 * dt * mid.acc
         x_half = x0 + 0.5 * dt * u_half
         u1 = 2.0 * u_half - u0

@@ -16,7 +16,7 @@ from mpi4py import MPI
 from dsph.physics.kernels import shape
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _partial_sums(points, x, values, nd, h, kernel_id, alpha, support):
     npts, dim = points.shape
     k = values.shape[1]

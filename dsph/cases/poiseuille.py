@@ -2,9 +2,10 @@
 
 Plates at y = 0 and y = L, periodic along x, body acceleration g e_x, start from rest.
 Series solution (Morris & Fox), truncated after n = 100 as in the thesis:
-U(y, t) = g rho/(2 mu) y (y - L)
-          + Σ_n 4 g rho L^2 / (mu pi^3 (2n+1)^3) sin((2n+1) pi y / L) exp(-(2n+1)^2 pi^2 mu t/(rho L^2))
-(the first term with the sign that makes U >= 0 for g > 0: U -> g rho y (L - y) / (2 mu)).
+U(y, t) = g rho/(2 mu) y (L - y)
+          - Σ_n 4 g rho L^2 / (mu pi^3 (2n+1)^3) sin((2n+1) pi y / L)
+                * exp(-(2n+1)^2 pi^2 mu t / (rho L^2))
+(written with the sign that makes U >= 0 for g > 0; the thesis prints the mirror image).
 """
 
 from __future__ import annotations

@@ -36,14 +36,14 @@ def stable_time_step(
     return min(limits)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def pressure_from_number_density(nd, m, rho0, c2, p0, out):
     """(3.69) for each particle."""
     for i in range(nd.size):
         out[i] = c2[i] * (m[i] * nd[i] - rho0[i]) + p0
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy")
 def number_density_from_pressure(p, m, rho0, c2, p0):
     """(3.69) solved for n: the number density a wall ghost carries with its pressure p*."""
     return (rho0 + (p - p0) / c2) / m

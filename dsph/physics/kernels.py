@@ -24,6 +24,11 @@ import numpy as np
 QUINTIC = 0
 WENDLAND_C4 = 1
 
+# Floating-point licences for the pair loops: reassociation, contraction, reciprocals. Not
+# nnan/ninf, so NaN and Inf still propagate to the checks in the time loop. The same compiled
+# loop on the same ordered inputs gives the same bits on every rank.
+FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+
 _NAMES = {"quintic": QUINTIC, "wendland_c4": WENDLAND_C4}
 
 
@@ -63,7 +68,7 @@ def normalisation(kernel_id: int, dim: int) -> float:
     raise ValueError(f"unknown kernel id {kernel_id}")
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=FASTMATH)
 def shape(q: float, kernel_id: int) -> float:
     """Dimensionless W~(q)."""
     if kernel_id == QUINTIC:
@@ -85,7 +90,7 @@ def shape(q: float, kernel_id: int) -> float:
     return s2 * s2 * s2 * (3.0 + 9.0 * q + 8.75 * q * q)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=FASTMATH)
 def shape_derivative(q: float, kernel_id: int) -> float:
     """dW~/dq."""
     if kernel_id == QUINTIC:
@@ -108,7 +113,7 @@ def shape_derivative(q: float, kernel_id: int) -> float:
     return -7.0 * q * (2.0 + 5.0 * q) * s2 * s2 * s
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def kernel_values(r: np.ndarray, h: float, kernel_id: int, alpha: float, dim: int) -> np.ndarray:
     """W(r, h) for an array of distances (tests and diagnostics; pair loops inline shape())."""
     out = np.empty_like(r)
@@ -118,7 +123,7 @@ def kernel_values(r: np.ndarray, h: float, kernel_id: int, alpha: float, dim: in
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def kernel_derivatives(
     r: np.ndarray, h: float, kernel_id: int, alpha: float, dim: int
 ) -> np.ndarray:

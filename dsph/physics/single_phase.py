@@ -1,5 +1,6 @@
-"""Single-phase pair forces of the number-density SPH formulation (§3.5.2, §3.5.3).
+"""Number density and single-phase pair forces, number-density SPH (§3.5.2, §3.5.3).
 
+n_i = Σ_j W_ij (the particle itself included)                                    (3.40)
 m_i du_i/dt = Σ_j F^V_ij - Σ_j F^P_ij + m_i b                                     (3.45)
 - pressure (3.55):  F^P_ij = (p_i/n_i^2 + p_j/n_j^2) dW_ij/dr_ij (x_i - x_j)/r_ij, with p*_j for
   wall ghosts;
@@ -16,44 +17,77 @@ import numba
 import numpy as np
 
 from dsph.neighbors import FLUID
-from dsph.physics.kernels import shape_derivative
+from dsph.physics.kernels import FASTMATH, shape, shape_derivative
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
 def accelerations(
     targets, nbr_start, nbr, x, v, p, nd, m, mu, kind, body, h, kernel_id, alpha, out
 ):
-    """du/dt of the fluid `targets` (cell-sorted arrays) into out[t, :]."""
-    dim = x.shape[1]
+    """du/dt of the fluid `targets` (cell-sorted arrays) into out[t, :]; 2D or 3D.
+
+    Scalar accumulators, with the third component switched off in 2D, let numba keep the
+    inner loop in registers."""
+    three = x.shape[1] == 3
     inv_h = 1.0 / h
-    norm = alpha / h ** (dim + 1)
-    f = np.zeros(3)
+    norm = alpha / h ** (x.shape[1] + 1)
     for t in range(targets.size):
         i = targets[t]
         inv_ni2 = 1.0 / (nd[i] * nd[i])
         pi_term = p[i] * inv_ni2
         mu_i = mu[i]
-        for a in range(dim):
-            f[a] = 0.0
+        xi0, xi1 = x[i, 0], x[i, 1]
+        vi0, vi1 = v[i, 0], v[i, 1]
+        xi2 = x[i, 2] if three else 0.0
+        vi2 = v[i, 2] if three else 0.0
+        f0 = 0.0
+        f1 = 0.0
+        f2 = 0.0
         for q in range(nbr_start[t], nbr_start[t + 1]):
             j = nbr[q]
-            r2 = 0.0
-            for a in range(dim):
-                d = x[i, a] - x[j, a]
-                r2 += d * d
-            r = math.sqrt(r2)
-            if r == 0.0:
-                continue
-            dw = norm * shape_derivative(r * inv_h, kernel_id)
+            d0 = xi0 - x[j, 0]
+            d1 = xi1 - x[j, 1]
+            d2 = xi2 - x[j, 2] if three else 0.0
+            # r > 0: a particle is not its own neighbour, and two coinciding particles
+            # would give NaN, which the time loop reports
+            r = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            dwr = norm * shape_derivative(r * inv_h, kernel_id) / r
             inv_nj2 = 1.0 / (nd[j] * nd[j])
             if kind[j] == FLUID:
                 mu_ij = 2.0 * mu_i * mu[j] / (mu_i + mu[j])
             else:
                 mu_ij = mu_i
-            fp = (pi_term + p[j] * inv_nj2) * dw / r
-            fv = (inv_ni2 + inv_nj2) * mu_ij * dw / r
-            for a in range(dim):
-                f[a] += fv * (v[i, a] - v[j, a]) - fp * (x[i, a] - x[j, a])
+            fp = (pi_term + p[j] * inv_nj2) * dwr
+            fv = (inv_ni2 + inv_nj2) * mu_ij * dwr
+            f0 += fv * (vi0 - v[j, 0]) - fp * d0
+            f1 += fv * (vi1 - v[j, 1]) - fp * d1
+            if three:
+                f2 += fv * (vi2 - v[j, 2]) - fp * d2
         inv_m = 1.0 / m[i]
-        for a in range(dim):
-            out[t, a] = f[a] * inv_m + body[a]
+        out[t, 0] = f0 * inv_m + body[0]
+        out[t, 1] = f1 * inv_m + body[1]
+        if three:
+            out[t, 2] = f2 * inv_m + body[2]
+
+
+@numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+def number_density(targets, nbr_start, nbr, x, h, kernel_id, alpha):
+    """(3.40) for the fluid `targets`; neighbours beyond the support add exactly zero."""
+    three = x.shape[1] == 3
+    inv_h = 1.0 / h
+    norm = alpha / h ** x.shape[1]
+    w0 = shape(0.0, kernel_id)
+    nd = np.empty(targets.size)
+    for t in range(targets.size):
+        i = targets[t]
+        xi0, xi1 = x[i, 0], x[i, 1]
+        xi2 = x[i, 2] if three else 0.0
+        acc = 0.0
+        for q in range(nbr_start[t], nbr_start[t + 1]):
+            j = nbr[q]
+            d0 = xi0 - x[j, 0]
+            d1 = xi1 - x[j, 1]
+            d2 = xi2 - x[j, 2] if three else 0.0
+            acc += shape(math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h, kernel_id)
+        nd[t] = norm * (w0 + acc)
+    return nd

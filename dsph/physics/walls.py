@@ -14,13 +14,12 @@ from __future__ import annotations
 import math
 
 import numba
-import numpy as np
 
 from dsph.physics.eos import number_density_from_pressure
-from dsph.physics.kernels import shape
+from dsph.physics.kernels import FASTMATH, shape
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
 def extrapolate_wall_ghosts(
     targets, nbr_start, nbr, x, p, nd, v, m, rho0, c2, wall_u, wall_acc, body, p0,
     h, kernel_id, alpha,
@@ -29,35 +28,43 @@ def extrapolate_wall_ghosts(
 
     rho0, c2, wall_u and wall_acc are per target (row t belongs to targets[t])."""
     dim = x.shape[1]
+    three = dim == 3
     inv_h = 1.0 / h
     norm = alpha / h**dim
-    su = np.zeros(3)
-    sx = np.zeros(3)
     for t in range(targets.size):
         i = targets[t]
+        xi0, xi1 = x[i, 0], x[i, 1]
+        xi2 = x[i, 2] if three else 0.0
         sw = 0.0
         sp = 0.0
-        for a in range(dim):
-            su[a] = 0.0
-            sx[a] = 0.0
+        su0 = su1 = su2 = 0.0
+        sx0 = sx1 = sx2 = 0.0
         for q in range(nbr_start[t], nbr_start[t + 1]):
             j = nbr[q]
-            r2 = 0.0
-            for a in range(dim):
-                d = x[i, a] - x[j, a]
-                r2 += d * d
-            w = norm * shape(math.sqrt(r2) * inv_h, kernel_id)
+            d0 = xi0 - x[j, 0]
+            d1 = xi1 - x[j, 1]
+            d2 = xi2 - x[j, 2] if three else 0.0
+            w = norm * shape(math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h, kernel_id)
             wv = w / nd[j]
             sw += wv
             sp += p[j] * wv
-            for a in range(dim):
-                su[a] += v[j, a] * wv
-                sx[a] += m[j] * (x[i, a] - x[j, a]) * w
+            su0 += v[j, 0] * wv
+            su1 += v[j, 1] * wv
+            mw = m[j] * w
+            sx0 += mw * d0
+            sx1 += mw * d1
+            if three:
+                su2 += v[j, 2] * wv
+                sx2 += mw * d2
         if sw > 0.0:
-            pw = sp / sw
-            for a in range(dim):
-                pw += (body[a] - wall_acc[t, a]) * sx[a] / sw
-                v[i, a] = 2.0 * wall_u[t, a] - su[a] / sw
+            g0 = body[0] - wall_acc[t, 0]
+            g1 = body[1] - wall_acc[t, 1]
+            g2 = body[2] - wall_acc[t, 2] if three else 0.0
+            pw = (sp + g0 * sx0 + g1 * sx1 + g2 * sx2) / sw
+            v[i, 0] = 2.0 * wall_u[t, 0] - su0 / sw
+            v[i, 1] = 2.0 * wall_u[t, 1] - su1 / sw
+            if three:
+                v[i, 2] = 2.0 * wall_u[t, 2] - su2 / sw
         else:
             pw = p0
             for a in range(dim):

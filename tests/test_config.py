@@ -1,0 +1,163 @@
+"""Case-file validation: every bad input stops before step 0 with a message naming the key."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from dsph.config import ConfigError, load, parse_override, resolve
+
+ROOT = Path(__file__).resolve().parents[1]
+POIS = ROOT / "runs" / "poiseuille.toml"
+
+
+def base():
+    return {"case": {"builder": "poiseuille"}, "time": {"t_end": 1.0},
+            "body_force": {"acceleration": [0.1, 0.0]}}
+
+
+def bad(raw, match, overrides=None):
+    with pytest.raises(ConfigError, match=match):
+        resolve(raw, source="case.toml", overrides=overrides)
+
+
+def test_defaults_are_filled_and_kernel_sets_h():
+    cfg = resolve(base())
+    assert cfg["sph"]["kernel"] == "quintic"
+    assert cfg["sph"]["h_over_dx"] == 1.45
+    assert cfg["poiseuille"]["resolution"] == 20
+    cfg = resolve(base(), overrides=["sph.kernel=wendland_c4"])
+    assert cfg["sph"]["h_over_dx"] == 1.7
+
+
+def test_misspelled_key_names_key_and_suggests():
+    raw = base()
+    raw["fluid"] = {"viscocity": 0.1}
+    bad(raw, r"\[fluid\] viscocity: unknown key; did you mean 'viscosity'\?")
+
+
+def test_unknown_section():
+    raw = base()
+    raw["fluids"] = {}
+    bad(raw, r"unknown section \[fluids\]; did you mean 'fluid'\?")
+
+
+def test_wrong_type():
+    raw = base()
+    raw["fluid"] = {"density": "heavy"}
+    bad(raw, r"\[fluid\] density: expected a number, got 'heavy'")
+
+
+def test_impossible_value():
+    raw = base()
+    raw["fluid"] = {"viscosity": -1.0}
+    bad(raw, r"\[fluid\] viscosity: must be > 0, got -1.0")
+
+
+def test_bad_choice():
+    raw = base()
+    raw["sph"] = {"kernel": "quintik"}
+    bad(raw, r"\[sph\] kernel: 'quintik' is not allowed; did you mean 'quintic'\?")
+
+
+def test_missing_required_key():
+    raw = base()
+    del raw["time"]
+    bad(raw, r"\[time\] t_end: required key is missing")
+
+
+def test_unknown_builder():
+    bad({"case": {"builder": "poiseuile"}}, r"\[case\] builder: 'poiseuile' is not allowed; "
+        r"did you mean 'poiseuille'\?")
+
+
+def test_vector_length_must_match_dimension():
+    raw = base()
+    raw["body_force"] = {"acceleration": [0.1, 0.0, 0.0]}
+    bad(raw, r"\[body_force\] acceleration: needs 2 entries for a 2D case, got 3")
+
+
+def test_slab_axis_beyond_dimension():
+    raw = base()
+    raw["parallel"] = {"axis": 2}
+    bad(raw, r"\[parallel\] axis: must be below dim = 2")
+
+
+def test_builder_keys_are_checked():
+    raw = base()
+    raw["poiseuille"] = {"resolution": 2}
+    bad(raw, r"\[poiseuille\] resolution: must be >= 4, got 2")
+
+
+def test_cavity_viscosity_is_derived_and_cannot_be_set():
+    cfg = resolve({"case": {"builder": "cavity"}, "time": {"t_end": 1.0},
+                   "cavity": {"reynolds": 400.0}})
+    assert cfg["fluid"]["viscosity"] == pytest.approx(1.0 / 400.0)
+    bad({"case": {"builder": "cavity"}, "time": {"t_end": 1.0},
+         "fluid": {"viscosity": 0.01}}, r"\[fluid\] viscosity: the cavity builder derives")
+
+
+def test_overrides():
+    assert parse_override("time.t_end=5") == ("time", "t_end", 5)
+    assert parse_override("sph.kernel=wendland_c4") == ("sph", "kernel", "wendland_c4")
+    assert parse_override("body_force.acceleration=[1, 2]") == (
+        "body_force", "acceleration", [1, 2])
+    bad(base(), r"--set 'nonsense': expected section.key=value", overrides=["nonsense"])
+    bad(base(), r"must be section.key", overrides=["t_end=3"])
+    bad(base(), r"\[time\] t_ed: unknown key; did you mean 't_end'\?",
+        overrides=["time.t_ed=3"])
+
+
+def test_load_errors(tmp_path):
+    with pytest.raises(ConfigError, match="case file not found"):
+        load(tmp_path / "missing.toml")
+    broken = tmp_path / "broken.toml"
+    broken.write_text("[case\nbuilder = 1")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load(broken)
+
+
+def test_every_run_file_resolves_and_documents_its_keys():
+    for path in sorted((ROOT / "runs").glob("*.toml")):
+        cfg = load(path)
+        text = path.read_text()
+        for section, keys in cfg.data.items():
+            for key in keys:
+                assert f"{key}" in text, f"{path.name}: [{section}] {key} is not documented"
+
+
+def run_cli(*args, cwd=ROOT):
+    return subprocess.run([sys.executable, "-m", "dsph.cli", *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_cli_check_prints_resolved_case():
+    res = run_cli("check", str(POIS), "--set", "poiseuille.resolution=10")
+    assert res.returncode == 0, res.stderr
+    assert "resolution = 10" in res.stdout
+    assert "h_over_dx = 1.45" in res.stdout
+    assert "# derived dt = " in res.stdout
+
+
+def test_cli_bad_key_is_one_line_error():
+    res = run_cli("run", str(POIS), "--set", "fluid.viscocity=1")
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert lines[-1].startswith("dsph: error: ")
+    assert "viscocity: unknown key; did you mean 'viscosity'?" in lines[-1]
+    assert "Traceback" not in res.stderr
+
+
+def test_cli_refuses_too_large_dt():
+    res = run_cli("run", str(POIS), "--set", "time.dt=1.0", "--max-steps", "1")
+    assert res.returncode == 2
+    assert "[time] dt: 1 s exceeds the stability bound (3.67)" in res.stderr
+
+
+def test_cli_unwritable_output(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    res = run_cli("run", str(POIS), "--out", str(blocker / "sub"), "--max-steps", "1")
+    assert res.returncode == 2
+    assert "cannot write to output directory" in res.stderr
