@@ -28,6 +28,8 @@ from dsph.physics.single_phase import number_density
 
 log = logging.getLogger("dsph.solver")
 
+CELL_ORDER_EVERY = 50  # steps between re-sorting the owned particles' storage
+
 
 class SimulationError(RuntimeError):
     """The run cannot go on (a particle escaped, a field went NaN, ...)."""
@@ -298,6 +300,15 @@ class Simulation:
         self._cached = None
         self.step += 1
         self.migrate()
+        if self.step % CELL_ORDER_EVERY == 0:
+            self._store_in_cell_order()
+
+    def _store_in_cell_order(self) -> None:
+        """Keep owned particles roughly in cell order so the pair loops walk memory forwards.
+        Storage order never changes results: sums run in (cell, id) order regardless."""
+        P, g = self.particles, self.grid
+        cell, _ = bin_particles(P.x, g.origin, 1.0 / g.cell, g.first, g.ncell)
+        P.reorder(np.lexsort((P.id, cell)))
 
     def _check_step(self, x0: np.ndarray, x1: np.ndarray, u1: np.ndarray) -> None:
         move = np.max(np.abs(x1 - x0), initial=0.0)

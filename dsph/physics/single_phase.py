@@ -26,15 +26,20 @@ def accelerations(
 ):
     """du/dt of the fluid `targets` (cell-sorted arrays) into out[t, :]; 2D or 3D.
 
-    Scalar accumulators, with the third component switched off in 2D, let numba keep the
-    inner loop in registers."""
+    p/n^2 and 1/n^2 are formed once per particle rather than once per pair, and scalar
+    accumulators (the third component switched off in 2D) keep the inner loop in registers."""
     three = x.shape[1] == 3
     inv_h = 1.0 / h
     norm = alpha / h ** (x.shape[1] + 1)
+    inv_n2 = np.empty(nd.size)
+    p_n2 = np.empty(nd.size)
+    for k in range(nd.size):
+        inv_n2[k] = 1.0 / (nd[k] * nd[k])
+        p_n2[k] = p[k] * inv_n2[k]
     for t in range(targets.size):
         i = targets[t]
-        inv_ni2 = 1.0 / (nd[i] * nd[i])
-        pi_term = p[i] * inv_ni2
+        inv_ni2 = inv_n2[i]
+        pi_term = p_n2[i]
         mu_i = mu[i]
         xi0, xi1 = x[i, 0], x[i, 1]
         vi0, vi1 = v[i, 0], v[i, 1]
@@ -52,13 +57,13 @@ def accelerations(
             # would give NaN, which the time loop reports
             r = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
             dwr = norm * shape_derivative(r * inv_h, kernel_id) / r
-            inv_nj2 = 1.0 / (nd[j] * nd[j])
-            if kind[j] == FLUID:
-                mu_ij = 2.0 * mu_i * mu[j] / (mu_i + mu[j])
-            else:
+            mu_j = mu[j]
+            if kind[j] != FLUID or mu_j == mu_i:
                 mu_ij = mu_i
-            fp = (pi_term + p[j] * inv_nj2) * dwr
-            fv = (inv_ni2 + inv_nj2) * mu_ij * dwr
+            else:
+                mu_ij = 2.0 * mu_i * mu_j / (mu_i + mu_j)
+            fp = (pi_term + p_n2[j]) * dwr
+            fv = (inv_ni2 + inv_n2[j]) * mu_ij * dwr
             f0 += fv * (vi0 - v[j, 0]) - fp * d0
             f1 += fv * (vi1 - v[j, 1]) - fp * d1
             if three:
