@@ -136,7 +136,8 @@ def test_cli_check_prints_resolved_case():
     res = run_cli("check", str(POIS), "--set", "poiseuille.resolution=10")
     assert res.returncode == 0, res.stderr
     assert "resolution = 10" in res.stdout
-    assert "h_over_dx = 1.45" in res.stdout
+    assert "h_over_dx = 1.2" in res.stdout
+    assert "background_pressure = 0.02" in res.stdout
     assert "# derived dt = " in res.stdout
 
 
@@ -161,3 +162,13 @@ def test_cli_unwritable_output(tmp_path):
     res = run_cli("run", str(POIS), "--out", str(blocker / "sub"), "--max-steps", "1")
     assert res.returncode == 2
     assert "cannot write to output directory" in res.stderr
+
+
+def test_cli_more_ranks_than_slabs_allow():
+    res = subprocess.run(["mpiexec", "-n", "2", sys.executable, "-m", "dsph.cli", "run",
+                          str(POIS), "--set", "poiseuille.columns=6", "--max-steps", "1",
+                          "--out", "/tmp/dsph-test-ranks"], cwd=ROOT, capture_output=True,
+                         text=True, timeout=300)
+    assert res.returncode == 2
+    assert "run on at most 1 rank(s)" in res.stderr
+    assert res.stderr.count("dsph: error:") == 1  # one line, from rank 0 only

@@ -35,12 +35,20 @@ def equal_slabs(domain: Domain, axis: int, nranks: int, dx: float, min_width: fl
     from the box origin), each at least `min_width` wide."""
     lo, hi = domain.lo[axis], domain.hi[axis]
     columns = int(round((hi - lo) / dx))
-    cuts = [round(r * columns / nranks) for r in range(nranks + 1)]
-    bounds = np.array([lo + c * dx for c in cuts], dtype=float)
-    bounds[-1] = hi
-    narrowest = float(np.min(np.diff(bounds))) if nranks else 0.0
-    if narrowest < min_width * (1 - 1e-12):
-        most = max(1, int((hi - lo) // min_width))
+
+    def cut(n: int) -> np.ndarray:
+        cuts = [round(r * columns / n) for r in range(n + 1)]
+        b = np.array([lo + c * dx for c in cuts], dtype=float)
+        b[-1] = hi
+        return b
+
+    def fits(b: np.ndarray) -> bool:
+        return float(np.min(np.diff(b))) >= min_width * (1 - 1e-12)
+
+    bounds = cut(nranks)
+    if not fits(bounds):
+        narrowest = float(np.min(np.diff(bounds)))
+        most = max([n for n in range(1, nranks) if fits(cut(n))], default=1)
         raise DecompositionError(
             f"{nranks} ranks cut axis {axis} ({hi - lo:g} m, {columns} particle columns) into "
             f"slabs {narrowest:g} m wide, narrower than the kernel support k h = {min_width:g} m; "
