@@ -113,6 +113,19 @@ def shape_derivative(q: float, kernel_id: int) -> float:
     return -7.0 * q * (2.0 + 5.0 * q) * s2 * s2 * s
 
 
+@numba.njit(cache=True, inline="always", error_model="numpy", fastmath=FASTMATH)
+def shape_derivative_over_q(q: float, kernel_id: int) -> float:
+    """(dW~/dq) / q for q > 0: what the pair forces need (grad W = dW/dr (x_i - x_j) / r).
+    For Wendland C4 it is the polynomial -7 (2 + 5 q) s^5, with no division at all."""
+    if kernel_id == QUINTIC:
+        return shape_derivative(q, kernel_id) / q
+    if q >= 2.0:
+        return 0.0
+    s = 1.0 - 0.5 * q
+    s2 = s * s
+    return -7.0 * (2.0 + 5.0 * q) * s2 * s2 * s
+
+
 @numba.njit(cache=True, error_model="numpy")
 def kernel_values(r: np.ndarray, h: float, kernel_id: int, alpha: float, dim: int) -> np.ndarray:
     """W(r, h) for an array of distances (tests and diagnostics; pair loops inline shape())."""

@@ -17,7 +17,7 @@ import numba
 import numpy as np
 
 from dsph.neighbors import FLUID
-from dsph.physics.kernels import FASTMATH, shape, shape_derivative
+from dsph.physics.kernels import FASTMATH, shape, shape_derivative_over_q
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
@@ -30,7 +30,8 @@ def accelerations(
     accumulators (the third component switched off in 2D) keep the inner loop in registers."""
     three = x.shape[1] == 3
     inv_h = 1.0 / h
-    norm = alpha / h ** (x.shape[1] + 1)
+    # dW/dr / r = alpha / h^(d+2) * (dW~/dq) / q
+    norm = alpha / h ** (x.shape[1] + 2)
     inv_n2 = np.empty(nd.size)
     p_n2 = np.empty(nd.size)
     for k in range(nd.size):
@@ -56,7 +57,7 @@ def accelerations(
             # r > 0: a particle is not its own neighbour, and two coinciding particles
             # would give NaN, which the time loop reports
             r = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            dwr = norm * shape_derivative(r * inv_h, kernel_id) / r
+            dwr = norm * shape_derivative_over_q(r * inv_h, kernel_id)
             mu_j = mu[j]
             if kind[j] != FLUID or mu_j == mu_i:
                 mu_ij = mu_i
