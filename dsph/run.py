@@ -21,7 +21,7 @@ from dsph.parallel.decomposition import DecompositionError, equal_slabs
 from dsph.particles import FLUID, Particles
 from dsph.physics import eos
 from dsph.physics.kernels import kernel_spec
-from dsph.solver import Numerics, Simulation
+from dsph.solver import Numerics, Simulation, SimulationError
 
 log = logging.getLogger("dsph")
 
@@ -193,8 +193,9 @@ def run(comm: MPI.Comm, cfg: Config, outdir: Path, limits: RunLimits) -> dict[st
     first_step = sim.step
     while sim.step < last:
         sim.advance()
-        if sim.global_count() != n_total if sim.step % 100 == 0 else False:
-            raise RuntimeError("particle count changed")
+        if sim.step % 100 == 0 and sim.global_count() != n_total:
+            raise SimulationError(f"step {sim.step}: the global particle count changed from "
+                                  f"{n_total} to {sim.global_count()}")
         if on_step:
             on_step(sim)
         out.due(final=sim.step == last)

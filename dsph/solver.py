@@ -4,9 +4,7 @@ parallel layer and the numba kernels."""
 
 from __future__ import annotations
 
-import logging
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,8 +23,6 @@ from dsph.particles import FLUID, WALL, Particles
 from dsph.physics import eos, single_phase, walls
 from dsph.physics.kernels import normalisation
 from dsph.physics.single_phase import number_density
-
-log = logging.getLogger("dsph.solver")
 
 CELL_ORDER_EVERY = 50  # steps between re-sorting the owned particles' storage
 
@@ -385,5 +381,3 @@ class Simulation:
             "max_density_error": float(comm.allreduce(derr, op=MPI.MAX)),
         }
 
-
-ProgressHook = Callable[[Simulation], None]

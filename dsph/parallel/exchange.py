@@ -1,4 +1,4 @@
-"""Halo exchange, halo refresh and migration over one MPI communicator.
+"""Halo exchange, halo refresh and the transfers migration uses, over one MPI communicator.
 
 Periodic images and MPI neighbours are one mechanism: a particle is sent to every (rank, image
 shift) whose halo window contains the shifted position, and a rank may be its own target (a
@@ -124,35 +124,3 @@ def plan_halo(comm: MPI.Comm, x: np.ndarray, slabs: Slabs, domain: Domain,
     send_rows = np.bincount(target, minlength=nranks).astype(np.int64)
     recv_rows = exchange_counts(comm, send_rows)
     return HaloPlan(index, code, shift_arr, send_rows, recv_rows)
-
-
-def send_along(comm: MPI.Comm, plan: HaloPlan, values: np.ndarray) -> np.ndarray:
-    """Send values[plan.index] (rows of owned data) along the plan; returns the halo rows."""
-    return alltoallv(comm, values[plan.index], plan.send_rows, plan.recv_rows)
-
-
-def migrate(comm: MPI.Comm, dest: np.ndarray, floats: np.ndarray,
-            ints: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Send rows whose destination is another rank. Returns (stay mask, floats in, ints in)."""
-    rank = comm.Get_rank()
-    leaving = dest != rank
-    out = np.flatnonzero(leaving)
-    order = np.argsort(dest[out], kind="stable")
-    out = out[order]
-    send_rows = np.bincount(dest[out], minlength=comm.Get_size()).astype(np.int64)
-    recv_rows = exchange_counts(comm, send_rows)
-    f_in = alltoallv(comm, floats[out], send_rows, recv_rows)
-    i_in = alltoallv(comm, ints[out], send_rows, recv_rows)
-    return ~leaving, f_in, i_in
-
-
-def allreduce_max(comm: MPI.Comm, value: float) -> float:
-    return float(comm.allreduce(value, op=MPI.MAX))
-
-
-def allreduce_min(comm: MPI.Comm, value: float) -> float:
-    return float(comm.allreduce(value, op=MPI.MIN))
-
-
-def allreduce_sum(comm: MPI.Comm, value):
-    return comm.allreduce(value, op=MPI.SUM)
