@@ -87,6 +87,11 @@ CORE_SCHEMA: dict[str, dict[str, Key]] = {
                                  "Delta rho in the sound speed (3.68)", check=fraction),
         "background_pressure": Key("float", 0.1, "p_0 as a fraction of max c^2 rho_0 (3.69)",
                                    check=non_negative),
+        "transport_pressure": Key("float", 0.0, "p_b of the transport-velocity correction "
+                                  "(Adami et al. 2013) as a fraction of max c^2 rho_0: "
+                                  "particles move with u + du, which keeps their distribution "
+                                  "regular in long runs; 0 = off (the thesis's scheme)",
+                                  check=non_negative),
         "reference_velocity": Key("float", None, "U_ref in (3.68); default from the builder",
                                   optional=True, check=positive),
         "reference_length": Key("float", None, "L_ref in (3.68); default from the builder",

@@ -65,7 +65,8 @@ def derived_numbers(cfg: Config, case: Case) -> dict[str, float]:
     return {"dx": dx, "h": h, "cutoff": spec.support * h, "u_ref": u_ref, "l_ref": l_ref,
             "c2": c2, "sound_speed": math.sqrt(c2), "dt_stable": dt_stable,
             "dt": dt if dt is not None else dt_stable,
-            "p0": cfg["sph"]["background_pressure"] * c2 * rho}
+            "p0": cfg["sph"]["background_pressure"] * c2 * rho,
+            "p_b": cfg["sph"]["transport_pressure"] * c2 * rho}
 
 
 def numerics(cfg: Config, derived: dict[str, float], domain: Domain) -> Numerics:
@@ -73,7 +74,8 @@ def numerics(cfg: Config, derived: dict[str, float], domain: Domain) -> Numerics
     num = Numerics(
         dim=cfg.dim, dx=derived["dx"], h=derived["h"], kernel_id=spec.kernel_id,
         support=spec.support, body=np.array(cfg["body_force"]["acceleration"], dtype=float),
-        p0=derived["p0"], dt=derived["dt"], skin=cfg["parallel"]["skin"])
+        p0=derived["p0"], dt=derived["dt"], skin=cfg["parallel"]["skin"],
+        transport_pressure=derived["p_b"])
     if num.rehome_margin < 0.5 * num.list_skin:
         least = num.list_skin * (1 + 0.5 / 0.9) / num.cutoff
         raise ConfigError(f"{cfg.source}: [parallel] skin: {num.skin:g} leaves the halo no "

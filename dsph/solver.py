@@ -23,7 +23,7 @@ from dsph.parallel import balance, exchange, reductions
 from dsph.parallel.balance import Rebalancing
 from dsph.parallel.decomposition import Slabs
 from dsph.particles import FLUID, WALL, Particles
-from dsph.physics import eos, single_phase, walls
+from dsph.physics import eos, single_phase, transport_velocity, walls
 from dsph.physics.kernels import normalisation
 from dsph.physics.single_phase import number_density
 
@@ -57,6 +57,7 @@ class Numerics:
     p0: float
     dt: float
     skin: float  # fraction of k h
+    transport_pressure: float = 0.0  # p_b of the transport-velocity correction; 0: off
 
     @property
     def cutoff(self) -> float:
@@ -106,6 +107,7 @@ class Fields:
     number_density: np.ndarray
     pairs: int
     pair_state: np.ndarray | None = None  # packed rows of the evaluation (cell order)
+    shift: np.ndarray | None = None  # transport-velocity correction du (None: off)
 
 
 @dataclass
@@ -284,7 +286,21 @@ class Simulation:
         acc = np.zeros((P.n, d))
         acc[f] = acc_t
         return Fields(acc=acc, pressure=ps[nb.own_pos], number_density=nds[nb.own_pos],
-                      pairs=int(nb.nbr_start[nf]), pair_state=state)
+                      pairs=int(nb.nbr_start[nf]), pair_state=state,
+                      shift=self._shift_velocity(nb, state))
+
+    def _shift_velocity(self, nb: Neighbourhood, state: np.ndarray) -> np.ndarray | None:
+        num = self.num
+        if num.transport_pressure <= 0.0:
+            return None
+        nf = nb.fluid_t.size
+        du_t = np.empty((nf, num.dim))
+        transport_velocity.shift_velocity(
+            nb.fluid_t, nb.nbr_start[:nf + 1], nb.nbr, state, nb.ms, num.transport_pressure,
+            num.dt, num.h, num.kernel_id, num.alpha, du_t)
+        du = np.zeros((self.particles.n, num.dim))
+        du[nb.own_fluid] = du_t
+        return du
 
     def _neighbours(self, xs, kinds, cells, cell_start, targets, cutoff):
         num = self.num
@@ -368,6 +384,8 @@ class Simulation:
             x_half = x0 + 0.5 * dt * u_half
             u1 = 2.0 * u_half - u0
             x1 = 2.0 * x_half - x0
+            if mid.shift is not None:  # advected with u~ = u + du, not with u
+                x1 = x1 + dt * mid.shift
             summary, scan = self._summarise(x0, x_pred, x1, u1, mid, flags)
             if not summary.mid_stale:
                 break

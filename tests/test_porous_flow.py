@@ -59,15 +59,17 @@ def test_plane_channel_permeability_is_h2_over_12(tmp_path):
     assert float(rows[-1]["permeability"]) == pytest.approx(summary["permeability"])
 
 
-def square_array(solid_fraction: float, resolution: int):
+def square_array(solid_fraction: float, resolution: int, kernel: str = "quintic",
+                 transport_pressure: float = 0.0, stop_when_steady: bool = True):
     return resolve({
         "case": {"builder": "fibres", "dim": 2},
         "fibres": {"arrangement": "square", "porosity": 1 - solid_fraction, "length": 1e-3,
                    "resolution": resolution},
         "fluid": {"density": 1000.0, "viscosity": 1e-3},
         "body_force": {"acceleration": [0.01, 0.0]},
-        "sph": {"kernel": "quintic", "background_pressure": 0.02},
-        "steady": {"window": 0.05, "tolerance": 1e-5},
+        "sph": {"kernel": kernel, "background_pressure": 0.02,
+                "transport_pressure": transport_pressure},
+        "steady": {"window": 0.05, "tolerance": 1e-5, "stop": stop_when_steady},
         "time": {"t_end": 3.0}, "output": {"diagnostics_interval": 0.005}}, source="square")
 
 

@@ -1,0 +1,86 @@
+"""The transport-velocity correction: zero on a regular lattice, restoring when a particle is
+displaced, and what it is for: a square fibre array keeps its permeability over many viscous
+times instead of drifting."""
+
+import csv
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+from scipy.spatial import cKDTree
+
+from dsph.analysis.references import square_cylinders_k_over_d2
+from dsph.neighbors import FLUID
+from dsph.physics.kernels import kernel_spec, normalisation
+from dsph.physics.single_phase import number_density, pack_pair_state
+from dsph.physics.transport_velocity import shift_velocity
+from dsph.run import RunLimits, run
+from tests.test_porous_flow import square_array
+
+DX = 1e-5
+P_B, DT, MASS = 1e4, 1e-6, 1e-7
+
+
+def lattice_shift(displace: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """du of the particles well inside a 21 x 21 lattice whose centre particle is moved by
+    `displace`; returns (du of the targets, target indices, row of the centre)."""
+    spec = kernel_spec("wendland_c4")
+    h = 1.7 * DX
+    cutoff = spec.support * h
+    alpha = normalisation(spec.kernel_id, 2)
+    g = np.arange(21) * DX
+    x = np.array([[a, b] for a in g for b in g])
+    centre = 10 * 21 + 10
+    inner = np.where(np.all(np.abs(x - 10 * DX) < 10 * DX - cutoff - 1e-12, axis=1))[0]
+
+    def lists(x):
+        tree = cKDTree(x)
+        rows = [sorted(set(tree.query_ball_point(x[i], cutoff)) - {i}) for i in inner]
+        start = np.concatenate([[0], np.cumsum([len(v) for v in rows])]).astype(np.int64)
+        return start, np.concatenate(rows).astype(np.int64)
+
+    # the lattice's own number density for every particle, so that only the displacement
+    # (and not the lattice's edge) breaks the symmetry
+    nbr_start, nbr = lists(x)
+    n_lattice = number_density(inner, nbr_start, nbr, x, h, spec.kernel_id, alpha)[0]
+    x[centre] += displace
+    nbr_start, nbr = lists(x)
+    nd = np.full(x.shape[0], n_lattice)
+    nd[inner] = number_density(inner, nbr_start, nbr, x, h, spec.kernel_id, alpha)
+    state = pack_pair_state(x, np.zeros_like(x), np.zeros(x.shape[0]), nd,
+                            np.ones(x.shape[0]), np.full(x.shape[0], FLUID))
+    out = np.empty((inner.size, 2))
+    shift_velocity(inner, nbr_start, nbr, state, np.full(x.shape[0], MASS), P_B, DT, h,
+                   spec.kernel_id, alpha, out)
+    return out, inner, centre
+
+
+def test_no_correction_on_a_regular_lattice():
+    du, _, _ = lattice_shift(np.zeros(2))
+    # scale of one neighbour's term: (dt/2) p_b / m * 2 DX^4 * |dW/dr| ~ dt p_b DX^3 / (m h^3)
+    scale = DT * P_B * DX**4 / MASS / (1.7 * DX) ** 3
+    assert np.abs(du).max() < 1e-10 * scale
+
+
+def test_a_displaced_particle_is_pushed_back():
+    for displace in (np.array([0.2 * DX, 0.0]), np.array([-0.1 * DX, 0.15 * DX])):
+        du, inner, centre = lattice_shift(displace)
+        back = du[np.where(inner == centre)[0][0]]
+        # towards its lattice site: against the displacement and nearly parallel to it
+        cos = back @ displace / (np.linalg.norm(back) * np.linalg.norm(displace))
+        assert cos < -0.99
+
+
+def test_square_array_keeps_its_permeability_over_many_viscous_times(tmp_path):
+    # Without the correction (transport_pressure = 0) this array, c = 0.4, drifts from +3 %
+    # to -5 ... -8 % of Sangani & Acrivos between t = 0.6 s and 3 s (D^2 / nu = 0.51 s);
+    # with it (Wendland, p_b = c^2 rho_0) it stayed within 1 % (measured). 2 s here.
+    cfg = square_array(0.4, 40, kernel="wendland_c4", transport_pressure=1.0,
+                       stop_when_steady=False)
+    summary = run(MPI.COMM_SELF, cfg, tmp_path, RunLimits(2.0, None))
+    assert summary["time"] == pytest.approx(2.0, rel=1e-3)
+    with open(tmp_path / "diagnostics.csv") as f:
+        k = np.array([float(r["k_over_D2"]) for r in csv.DictReader(f)
+                      if float(r["time"]) >= 0.3])
+    assert k.size > 300
+    assert np.abs(k / square_cylinders_k_over_d2(0.6) - 1).max() < 0.03
