@@ -9,8 +9,9 @@ Points run in increasing Re. The body force for a target Re = rho |q| r / mu (r:
 geometry's length scale, the fibre radius) comes from the apparent permeability of the
 previous point (Carman-Kozeny for the first): g = Re mu^2 / (rho^2 r k_A). Inertia makes the
 reached Re smaller than the target; the table reports the reached one. Each point stops at
-steady state (window: ten viscous times r^2 / nu or two acoustic crossings of the sample,
-whichever is longer; t_end: 12 windows) in
+steady state (window: the longest of ten viscous times r^2 / nu (or ten passages through the
+sample, if shorter), two acoustic crossings of the sample and the Darcy pressure-relaxation
+time of the sample; t_end: 12 windows) in
 OUT/point_<i>; a point that stopped at steady state or t_end is not run again, one stopped by
 a signal continues from its newest checkpoint (--restart).
 
@@ -43,7 +44,7 @@ from dsph.config import load  # noqa: E402
 from dsph.run import completed, derived_numbers  # noqa: E402
 
 
-def point_settings(args, case, g: float) -> dict[str, float]:
+def point_settings(args, case, g: float, k: float) -> dict[str, float]:
     rho, mu = case.rho, case.mu
     nu = mu / rho
     geo = case.geometry
@@ -53,18 +54,23 @@ def point_settings(args, case, g: float) -> dict[str, float]:
     cfg = load(args.case, overrides=[*args.set, f"body_force.acceleration={acc!r}"])
     c = derived_numbers(cfg, make_case(cfg))["sound_speed"]
     span = float(np.max(np.subtract(geo.hi, geo.lo)))
-    # ten viscous times over a fibre (at Re = rho q r / mu > 1 the convective times r phi / q,
-    # even of wakes spanning the sample, are shorter up to Re ~ 10^3), and at least two
-    # acoustic crossings of the sample, which the weakly compressible pressure field needs
-    window = max(10.0 * r * r / nu, 2.0 * span / c)
+    # ten viscous times over a fibre or, if shorter (inertial flow), ten passages through the
+    # sample at the pore speed q / phi; at least two acoustic crossings of the sample; and the
+    # time in which the weakly compressible pressure field relaxes over the sample by Darcy
+    # diffusion, D_p = k rho c^2 / (mu phi)
+    phi = geo.porosity
+    q = k * g / nu
+    diffusion = k * rho * c * c / (mu * phi)
+    window = max(min(10.0 * r * r / nu, 10.0 * span * phi / q), 2.0 * span / c,
+                 span * span / (4 * np.pi**2 * diffusion))
     return {"window": window, "t_end": 12.0 * window, "diag": window / 20.0}
 
 
-def run_point(args, case, index: int, g: float) -> Path:
+def run_point(args, case, index: int, g: float, k: float) -> Path:
     where = args.out / f"point_{index:02d}"
     if completed(where):
         return where
-    s = point_settings(args, case, g)
+    s = point_settings(args, case, g, k)
     acc = [0.0] * case.dim
     acc[case.drive] = g
     sets = [f"body_force.acceleration=[{', '.join(repr(a) for a in acc)}]",
@@ -191,7 +197,7 @@ def main() -> int:
     for i, re in enumerate(sorted(args.re)):
         g = re * mu**2 / (rho**2 * r * k)
         try:
-            where = run_point(args, case, i, g)
+            where = run_point(args, case, i, g, k)
         except subprocess.CalledProcessError:
             print(f"point {i} (target Re {re:g}) failed; see {args.out}/point_{i:02d}/"
                   f"sweep.log. Stopping the sweep here (higher Re may not be steady).")
