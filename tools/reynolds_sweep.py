@@ -11,13 +11,14 @@ previous point (Carman-Kozeny for the first): g = Re mu^2 / (rho^2 r k_A). Inert
 reached Re smaller than the target; the table reports the reached one. Each point stops at
 steady state (window: the longest of ten viscous times r^2 / nu (or ten passages through the
 sample, if shorter), two acoustic crossings of the sample and the Darcy pressure-relaxation
-time of the sample; t_end: 12 windows) in
+time of the sample; t_end: --windows windows, default 12) in
 OUT/point_<i>; a point that stopped at steady state or t_end is not run again, one stopped by
 a signal continues from its newest checkpoint (--restart).
 
 Writes OUT/sweep.csv (Re, q_1, J_1, k_A, drag form/skin/total, F^D / J_1, T, T_M, Ma, density
-deviation), OUT/fits.json (Darcy, Forchheimer, cubic (Re <= 10), logistic with 95 %
-intervals and RMS residuals over the sweep) and OUT/{permeability,filtration,tortuosity,
+deviation; flow quantities are means over the last window, with the spread of k_A there),
+OUT/fits.json (Darcy, Forchheimer, cubic (Re <= 10), logistic with 95 % intervals and RMS
+residuals over the sweep) and OUT/{permeability,filtration,tortuosity,
 exponent}.png.
 """
 
@@ -63,7 +64,7 @@ def point_settings(args, case, g: float, k: float) -> dict[str, float]:
     diffusion = k * rho * c * c / (mu * phi)
     window = max(min(10.0 * r * r / nu, 10.0 * span * phi / q), 2.0 * span / c,
                  span * span / (4 * np.pi**2 * diffusion))
-    return {"window": window, "t_end": 12.0 * window, "diag": window / 20.0}
+    return {"window": window, "t_end": args.windows * window, "diag": window / 20.0}
 
 
 def run_point(args, case, index: int, g: float, k: float) -> Path:
@@ -107,16 +108,38 @@ def streamline_t(case, where: Path) -> tuple[float, int, int]:
     return t.value, t.streamlines, t.excluded
 
 
+def last_window(where: Path) -> dict[str, float]:
+    """Means over the last steady-state window of diagnostics.csv, and the relative spread
+    (max - min) / mean of the permeability there: a flow that has settled only to within its
+    fluctuations is reported by its average, with the size of the fluctuations."""
+    with open(where / "diagnostics.csv") as f:
+        rows = list(csv.DictReader(f))
+    cfg = load(where / "case.toml")
+    t_last = float(rows[-1]["time"])
+    start = t_last - cfg["steady"]["window"] * (1 + 1e-9)  # the row at the window's start too
+    tail = [r for r in rows if float(r["time"]) >= start]
+    keys = ("q_1", "permeability", "drag_form", "drag_skin", "drag_total", "tortuosity_bound",
+            "mach", "max_density_error")
+    mean = {k: float(np.mean([float(r[k]) for r in tail])) for k in keys}
+    k = np.array([float(r["permeability"]) for r in tail])
+    mean["k_spread"] = float((k.max() - k.min()) / abs(k.mean()))
+    mean["rows"] = len(tail)
+    return mean
+
+
 def collect(case, where: Path) -> dict[str, float]:
     v = json.loads((where / "validation.json").read_text())
     s = json.loads((where / "summary.json").read_text())
+    m = last_window(where)
     r = 0.5 * case.geometry.length_scale
     T, used, excluded = streamline_t(case, where)
-    return {"Re": case.rho * abs(v["q_1"]) * r / case.mu, "q_1": v["q_1"], "J_1": v["J_1"],
-            "k_A": v["permeability"], "drag_form": v["drag_form"], "drag_skin": v["drag_skin"],
-            "drag_total": v["drag_total"], "J_over_drag": v["J_1"] / v["drag_total"],
-            "T": T, "T_M": v["tortuosity_bound"], "streamlines": used,
-            "recirculating": excluded, "mach": v["mach"], "time": v["time"],
+    return {"Re": case.rho * abs(m["q_1"]) * r / case.mu, "q_1": m["q_1"], "J_1": v["J_1"],
+            "k_A": m["permeability"], "k_A_spread": m["k_spread"], "k_A_final":
+            v["permeability"], "drag_form": m["drag_form"], "drag_skin": m["drag_skin"],
+            "drag_total": m["drag_total"], "J_over_drag": v["J_1"] / m["drag_total"],
+            "T": T, "T_M": m["tortuosity_bound"], "streamlines": used,
+            "recirculating": excluded, "mach": m["mach"],
+            "density_deviation": m["max_density_error"], "time": v["time"],
             "stopped_by": s.get("stopped_by"), "steps": s.get("steps")}
 
 
@@ -187,6 +210,9 @@ def main() -> int:
     ap.add_argument("--set", action="append", default=[], help="section.key=value for every "
                     "point")
     ap.add_argument("--mpi", type=int, default=1, help="ranks per point (mpiexec -n)")
+    ap.add_argument("--windows", type=float, default=12.0, help="t_end of a point that does "
+                    "not reach steady state, in steady-state windows (a point interrupted "
+                    "earlier continues from its checkpoint with the new t_end)")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     case = make_case(load(args.case, overrides=args.set))
