@@ -107,7 +107,6 @@ class Fields:
     number_density: np.ndarray
     pairs: int
     pair_state: np.ndarray | None = None  # packed rows of the evaluation (cell order)
-    shift: np.ndarray | None = None  # transport-velocity correction du (None: off)
 
 
 @dataclass
@@ -286,13 +285,11 @@ class Simulation:
         acc = np.zeros((P.n, d))
         acc[f] = acc_t
         return Fields(acc=acc, pressure=ps[nb.own_pos], number_density=nds[nb.own_pos],
-                      pairs=int(nb.nbr_start[nf]), pair_state=state,
-                      shift=self._shift_velocity(nb, state))
+                      pairs=int(nb.nbr_start[nf]), pair_state=state)
 
-    def _shift_velocity(self, nb: Neighbourhood, state: np.ndarray) -> np.ndarray | None:
+    def _shift_velocity(self, nb: Neighbourhood, state: np.ndarray) -> np.ndarray:
+        """du of the transport-velocity correction from an evaluation's packed state."""
         num = self.num
-        if num.transport_pressure <= 0.0:
-            return None
         nf = nb.fluid_t.size
         du_t = np.empty((nf, num.dim))
         transport_velocity.shift_velocity(
@@ -384,8 +381,8 @@ class Simulation:
             x_half = x0 + 0.5 * dt * u_half
             u1 = 2.0 * u_half - u0
             x1 = 2.0 * x_half - x0
-            if mid.shift is not None:  # advected with u~ = u + du, not with u
-                x1 = x1 + dt * mid.shift
+            if self.num.transport_pressure > 0.0:  # advected with u~ = u + du, not with u
+                x1 += dt * self._shift_velocity(self._nb, mid.pair_state)
             summary, scan = self._summarise(x0, x_pred, x1, u1, mid, flags)
             if not summary.mid_stale:
                 break
