@@ -382,10 +382,19 @@ def dump_toml(data: Mapping[str, Mapping[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def _with_current_defaults(table: dict[str, Any]) -> dict[str, Any]:
+    """A case as written by an older dsph, with the keys added since at their defaults (which
+    reproduce the old behaviour), so that a new key alone does not block a restart."""
+    try:
+        return tomllib.loads(resolve(table, source="checkpoint").to_toml())
+    except ConfigError:
+        return table
+
+
 def restart_mismatches(current: Config, written_toml: str) -> list[str]:
     """Keys whose value differs between this case and the one a checkpoint was written from,
     as '[section] key: checkpoint <a>, case <b>', ignoring the keys a restart may change."""
-    then = tomllib.loads(written_toml)
+    then = _with_current_defaults(tomllib.loads(written_toml))
     now = tomllib.loads(current.to_toml())
     out = []
     for section in sorted(set(then) | set(now)):

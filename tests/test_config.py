@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import tomllib
 
 from dsph.config import ConfigError, load, parse_override, resolve
 
@@ -206,3 +207,18 @@ def test_cli_missing_case_file_is_named():
     res = run_cli("run", "runs/no_such_case.toml")
     assert res.returncode == 2
     assert "runs/no_such_case.toml: case file not found" in res.stderr
+
+
+def test_a_key_added_since_the_checkpoint_does_not_block_its_restart():
+    from dsph.config import restart_mismatches
+
+    cfg = load(Path(__file__).resolve().parents[1] / "runs" / "poiseuille.toml")
+    # as an older dsph wrote it: without [sph] transport_pressure
+    old = "\n".join(line for line in cfg.to_toml().splitlines()
+                    if not line.startswith("transport_pressure"))
+    assert "transport_pressure" not in old
+    assert restart_mismatches(cfg, old) == []
+    # a key that really differs is still named
+    changed = resolve(tomllib.loads(cfg.to_toml()), overrides=["sph.transport_pressure=1.0"])
+    assert restart_mismatches(changed, old) == [
+        "[sph] transport_pressure: checkpoint 0.0, case 1.0"]
