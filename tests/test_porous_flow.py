@@ -29,13 +29,14 @@ def test_steady_state_on_an_exponential_approach():
     assert t_hit == pytest.approx(exact, abs=0.02)
 
 
-def channel(resolution: int):
+def channel(resolution: int, kernel: str = "quintic", transport_pressure: float = 0.0):
     return resolve({
         "case": {"builder": "plane_channel", "dim": 2},
         "plane_channel": {"width": 1e-3, "resolution": resolution, "columns": 8},
         "fluid": {"density": 1000.0, "viscosity": 1e-3},
         "body_force": {"acceleration": [0.01, 0.0]},
-        "sph": {"kernel": "quintic", "background_pressure": 0.02},
+        "sph": {"kernel": kernel, "background_pressure": 0.02,
+                "transport_pressure": transport_pressure},
         "steady": {"window": 0.05, "tolerance": 1e-5},
         "time": {"t_end": 5.0}, "output": {"diagnostics_interval": 0.01}}, source="channel")
 

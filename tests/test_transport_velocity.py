@@ -15,7 +15,7 @@ from dsph.physics.kernels import kernel_spec, normalisation
 from dsph.physics.single_phase import number_density, pack_pair_state
 from dsph.physics.transport_velocity import shift_velocity
 from dsph.run import RunLimits, run
-from tests.test_porous_flow import square_array
+from tests.test_porous_flow import channel, square_array
 
 DX = 1e-5
 P_B, DT, MASS = 1e4, 1e-6, 1e-7
@@ -84,3 +84,14 @@ def test_square_array_keeps_its_permeability_over_many_viscous_times(tmp_path):
                       if float(r["time"]) >= 0.3])
     assert k.size > 300
     assert np.abs(k / square_cylinders_k_over_d2(0.6) - 1).max() < 0.03
+
+
+def test_no_effect_where_the_particles_stay_ordered(tmp_path):
+    # plane channel, H/dx = 20, Wendland: k/(H^2/12) - 1 = +1.266 % plain, +1.257 % with the
+    # correction (measured); straight walls keep the lattice, so du stays near zero
+    plain = run(MPI.COMM_SELF, channel(20, "wendland_c4"), tmp_path / "plain",
+                RunLimits(5.0, None))
+    corrected = run(MPI.COMM_SELF, channel(20, "wendland_c4", 1.0), tmp_path / "tvf",
+                    RunLimits(5.0, None))
+    assert plain["stopped_by"] == corrected["stopped_by"] == "steady"
+    assert corrected["permeability"] == pytest.approx(plain["permeability"], rel=1e-3)
