@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 import tomllib
 
-from dsph.config import ConfigError, load, parse_override, resolve
+from dsph.config import ConfigError, load, parse_override, resolve, restart_mismatches
 
 ROOT = Path(__file__).resolve().parents[1]
 POIS = ROOT / "runs" / "poiseuille.toml"
@@ -210,8 +210,6 @@ def test_cli_missing_case_file_is_named():
 
 
 def test_a_key_added_since_the_checkpoint_does_not_block_its_restart():
-    from dsph.config import restart_mismatches
-
     cfg = load(Path(__file__).resolve().parents[1] / "runs" / "poiseuille.toml")
     # as an older dsph wrote it: without [sph] transport_pressure
     old = "\n".join(line for line in cfg.to_toml().splitlines()

@@ -1,11 +1,19 @@
 """Drivers take a run as done only when it ended at steady state or t_end; a run stopped by
 a signal is continued from its checkpoint instead (dsph.run.completed)."""
 
+import csv
 import json
+import sys
+from pathlib import Path
 
+import numpy as np
 import pytest
 
 from dsph.run import completed
+from tests.test_porous_flow import square_array
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+from reynolds_sweep import last_window  # noqa: E402
 
 
 @pytest.mark.parametrize("stopped_by, done", [("steady", True), ("end", True),
@@ -23,17 +31,6 @@ def test_a_run_without_results_is_not_completed(tmp_path):
 
 
 def test_sweep_reports_means_over_the_last_window(tmp_path):
-    import csv
-    import sys
-    from pathlib import Path
-
-    import numpy as np
-
-    from tests.test_porous_flow import square_array
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
-    from reynolds_sweep import last_window
-
     cfg = square_array(0.4, 40)  # [steady] window = 0.05 s
     (tmp_path / "case.toml").write_text(cfg.to_toml())
     keys = ("time", "q_1", "permeability", "drag_form", "drag_skin", "drag_total",
