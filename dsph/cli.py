@@ -28,6 +28,12 @@ def _parser() -> argparse.ArgumentParser:
                            help="continue from OUT/checkpoints/ckpt_<step>.h5 (or the newest "
                                 "checkpoint in a directory); --max-steps and --t-end still "
                                 "count from step 0")
+            s.add_argument("--initial-state", metavar="CHECKPOINT",
+                           help="start a new run (time 0) from the particles of another run's "
+                                "checkpoint of the same geometry, e.g. the previous point of "
+                                "a sweep over body forces")
+            s.add_argument("--velocity-scale", type=float, default=1.0, metavar="S",
+                           help="with --initial-state: multiply the fluid velocities by S")
     return p
 
 
@@ -73,8 +79,12 @@ def main(argv: list[str] | None = None) -> int:
         outdir = Path(args.out or cfg["output"]["directory"])
         max_steps = args.max_steps if args.max_steps is not None else cfg["time"]["max_steps"]
         restart = Path(args.restart) if args.restart else None
+        if args.velocity_scale != 1.0 and not args.initial_state:
+            raise ConfigError("--velocity-scale needs --initial-state")
+        initial = Path(args.initial_state) if args.initial_state else None
         run(comm, cfg, outdir, RunLimits(cfg["time"]["t_end"], max_steps), restart=restart,
-            argv=["dsph"] + list(argv if argv is not None else sys.argv[1:]))
+            argv=["dsph"] + list(argv if argv is not None else sys.argv[1:]),
+            initial_state=initial, velocity_scale=args.velocity_scale)
         return 0
     except (ConfigError, DecompositionError, OutputError, CheckpointError) as err:
         if rank == 0:

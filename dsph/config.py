@@ -158,6 +158,11 @@ RESTART_MUTABLE = {("time", "t_end"), ("time", "max_steps"), ("case", "name"),
                    ("checks", "max_density_deviation"), ("steady", "window"),
                    ("steady", "tolerance"), ("steady", "stop")}
 RESTART_MUTABLE_SECTIONS = {"output", "checkpoint"}
+# a new run may start from another run's particles (--initial-state) with a different drive,
+# time span and sound speed; the geometry, resolution, kernel and fluid must be the same
+INITIAL_STATE_MUTABLE = {("sph", "density_variation"), ("sph", "reference_velocity"),
+                         ("sph", "reference_length"), ("parallel", "skin")}
+INITIAL_STATE_MUTABLE_SECTIONS = {"body_force", "time", "steady", "checks"}
 
 BUILDER_SCHEMAS: dict[str, dict[str, Key]] = {}
 # builder hooks that set keys which follow from others (e.g. viscosity from Reynolds number)
@@ -391,18 +396,23 @@ def _with_current_defaults(table: dict[str, Any]) -> dict[str, Any]:
         return table
 
 
-def restart_mismatches(current: Config, written_toml: str) -> list[str]:
+def restart_mismatches(current: Config, written_toml: str, *, initial_state: bool = False
+                       ) -> list[str]:
     """Keys whose value differs between this case and the one a checkpoint was written from,
-    as '[section] key: checkpoint <a>, case <b>', ignoring the keys a restart may change."""
+    as '[section] key: checkpoint <a>, case <b>', ignoring the keys a restart may change (with
+    initial_state: also those a new run started from another run's particles may change)."""
     then = _with_current_defaults(tomllib.loads(written_toml))
     now = tomllib.loads(current.to_toml())
+    free_sections = RESTART_MUTABLE_SECTIONS | (INITIAL_STATE_MUTABLE_SECTIONS if initial_state
+                                                else set())
+    free_keys = RESTART_MUTABLE | (INITIAL_STATE_MUTABLE if initial_state else set())
     out = []
     for section in sorted(set(then) | set(now)):
-        if section in RESTART_MUTABLE_SECTIONS:
+        if section in free_sections:
             continue
         a, b = then.get(section, {}), now.get(section, {})
         for key in sorted(set(a) | set(b)):
-            if (section, key) in RESTART_MUTABLE:
+            if (section, key) in free_keys:
                 continue
             if a.get(key) != b.get(key):
                 out.append(f"[{section}] {key}: checkpoint {a.get(key, '(unset)')!r}, "

@@ -91,26 +91,33 @@ def numerics(cfg: Config, derived: dict[str, float], domain: Domain) -> Numerics
     return num
 
 
-def setup(comm: MPI.Comm, cfg: Config, restart: Checkpoint | None = None
-          ) -> tuple[Case, Simulation]:
-    """Build this rank's particles (or take them from a checkpoint) and the simulation."""
+def setup(comm: MPI.Comm, cfg: Config, restart: Checkpoint | None = None,
+          initial: InitialState | None = None) -> tuple[Case, Simulation]:
+    """Build this rank's particles (or take them from a checkpoint, to continue that run or,
+    as `initial`, to start a new one from its particles) and the simulation."""
     case = make_case(cfg)
     domain = case.domain()
     derived = derived_numbers(cfg, case)
     num = numerics(cfg, derived, domain)
     axis = cfg["parallel"]["axis"]
-    if restart is not None and len(restart.bounds) == comm.Get_size() + 1:
-        slabs = Slabs(axis=axis, bounds=np.asarray(restart.bounds, dtype=float))
+    source = restart if restart is not None else (initial.checkpoint if initial else None)
+    if source is not None and len(source.bounds) == comm.Get_size() + 1:
+        slabs = Slabs(axis=axis, bounds=np.asarray(source.bounds, dtype=float))
     else:
         slabs = equal_slabs(domain, axis, comm.Get_size(), num.dx, min_width=num.cutoff)
-    P = particles_from_checkpoint(cfg.dim, restart) if restart else build_particles(
-        comm, cfg, case, slabs, num, derived["c2"])
+    if source is not None:
+        P = particles_from_checkpoint(cfg.dim, source)
+    else:
+        P = build_particles(comm, cfg, case, slabs, num, derived["c2"])
+    if initial is not None:
+        initial.apply(P, derived["c2"])
     rebalancing = Rebalancing(enabled=cfg["parallel"]["rebalance"],
                               threshold=cfg["parallel"]["imbalance_threshold"])
     sim = Simulation(comm, P, domain, slabs, num, rebalancing,
                      max_density_deviation=cfg["checks"]["max_density_deviation"])
-    if restart is not None:
+    if source is not None:
         sim.migrate(walls_too=True)  # rows were read in blocks; send each to its owner
+    if restart is not None:
         sim.step = int(restart.attrs["step"])
         sim.restore_lists(restart.state["lists"])
         case.restore(restart.state["case"])
@@ -150,6 +157,41 @@ def particles_from_checkpoint(dim: int, ckpt: Checkpoint) -> Particles:
         P.arrays[name] = np.ascontiguousarray(ckpt.rows[name]).astype(P.arrays[name].dtype)
     P.check()
     return P
+
+
+@dataclass
+class InitialState:
+    """Another run's particles as the start of a new run (time 0): positions and densities as
+    they were, fluid velocities times `velocity_scale`, the sound speed of this case. Used to
+    step through a sweep of drives from the previous, developed flow instead of from rest."""
+
+    checkpoint: Checkpoint
+    velocity_scale: float = 1.0
+
+    def apply(self, P: Particles, c2: float) -> None:
+        fluid = P.kind == FLUID
+        P.arrays["u"][fluid] *= self.velocity_scale
+        P.arrays["c2"][:] = c2
+        P.arrays["x_ref"][:] = P.arrays["x"]
+
+
+def load_initial_state(comm: MPI.Comm, cfg: Config, path: Path, velocity_scale: float
+                       ) -> InitialState:
+    """Read a checkpoint as the initial state of a new run of this case: the geometry,
+    resolution, kernel and fluid must be those it was written with."""
+    if not (math.isfinite(velocity_scale) and velocity_scale >= 0):
+        raise ConfigError(f"--velocity-scale: must be a finite number >= 0, got "
+                          f"{velocity_scale}")
+    ckpt = read_checkpoint(resolve_restart_path(path), comm)
+    diffs = restart_mismatches(cfg, str(ckpt.attrs.get("case_toml", "")), initial_state=True)
+    if diffs:
+        shown = "; ".join(diffs[:3]) + (f"; and {len(diffs) - 3} more" if len(diffs) > 3
+                                        else "")
+        raise CheckpointError(f"{ckpt.path}: cannot start from this checkpoint, it was "
+                              f"written by a case with other particles ({shown}); only the "
+                              f"body force, time, steady-state, checks and sound-speed keys "
+                              f"may differ")
+    return InitialState(ckpt, velocity_scale)
 
 
 @dataclass
@@ -316,7 +358,7 @@ def load_restart(comm: MPI.Comm, cfg: Config, path: Path) -> Checkpoint:
 
 
 def write_run_record(outdir: Path, comm: MPI.Comm, cfg: Config, restart: Checkpoint | None,
-                     argv: list[str]) -> None:
+                     argv: list[str], initial: InitialState | None = None) -> None:
     """OUT/run.json: what produced this output, to reproduce it (rank 0 writes)."""
     if comm.Get_rank() != 0:
         return
@@ -334,6 +376,10 @@ def write_run_record(outdir: Path, comm: MPI.Comm, cfg: Config, restart: Checkpo
         "restarted_from": None if restart is None else {
             "path": str(restart.path), "step": int(restart.attrs["step"]),
             "ranks": int(restart.attrs["nranks"])},
+        "initial_state": None if initial is None else {
+            "path": str(initial.checkpoint.path),
+            "step": int(initial.checkpoint.attrs["step"]),
+            "velocity_scale": initial.velocity_scale},
         "case": cfg.data,
         "case_source": cfg.source,
         "overrides": cfg.overrides,
@@ -379,13 +425,21 @@ def prepare_outdir(comm: MPI.Comm, path: Path) -> None:
 
 
 def run(comm: MPI.Comm, cfg: Config, outdir: Path, limits: RunLimits,
-        restart: Path | None = None, argv: list[str] | None = None) -> dict[str, Any]:
-    """Run a case (or continue it from a checkpoint) to its end, to a stop signal, or to a
-    failure; a checkpoint is written whenever it stops. Returns the case's summary."""
+        restart: Path | None = None, argv: list[str] | None = None,
+        initial_state: Path | None = None, velocity_scale: float = 1.0) -> dict[str, Any]:
+    """Run a case (or continue it from a checkpoint, or start it from another run's
+    particles) to its end, to a stop signal, or to a failure; a checkpoint is written
+    whenever it stops. Returns the case's summary."""
+    if restart is not None and initial_state is not None:
+        raise ConfigError("--restart and --initial-state exclude each other: continue a run "
+                          "from its own checkpoint, or start a new one from another's")
     prepare_outdir(comm, outdir)
     ckpt = load_restart(comm, cfg, restart) if restart is not None else None
-    case, sim = setup(comm, cfg, ckpt)
-    write_run_record(outdir, comm, cfg, ckpt, argv if argv is not None else sys.argv)
+    initial = (load_initial_state(comm, cfg, initial_state, velocity_scale)
+               if initial_state is not None else None)
+    case, sim = setup(comm, cfg, ckpt, initial)
+    write_run_record(outdir, comm, cfg, ckpt, argv if argv is not None else sys.argv,
+                     initial)
     if sim.rank == 0:
         (outdir / "case.toml").write_text(cfg.to_toml())
     last = limits.last_step(sim.num.dt)
@@ -393,7 +447,9 @@ def run(comm: MPI.Comm, cfg: Config, outdir: Path, limits: RunLimits,
     log.info("%s: %d particles on %d rank(s), dx = %.4g m, h = %.4g m, dt = %.4g s, "
              "%d steps to t = %.4g s%s", cfg.source, n_total, comm.Get_size(), sim.num.dx,
              sim.num.h, sim.num.dt, last, last * sim.num.dt,
-             f", continuing from {ckpt.path} (step {sim.step})" if ckpt else "")
+             f", continuing from {ckpt.path} (step {sim.step})" if ckpt else
+             f", starting from the particles of {initial.checkpoint.path} (velocities x "
+             f"{initial.velocity_scale:.4g})" if initial else "")
     out = Output(outdir, sim, case, cfg)
     if ckpt is not None:
         out.restore(ckpt.state["output"])

@@ -166,3 +166,42 @@ def test_sigterm_under_mpiexec_stops_both_ranks_at_the_same_step(tmp_path):
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["stopped_by"] == "signal SIGTERM"
     assert is_loadable(list_checkpoints(tmp_path / "checkpoints")[-1])
+
+
+def test_initial_state_starts_a_new_run_from_another_runs_particles(straight, tmp_path):
+    """A sweep point starts from the previous point's flow: same positions, fluid velocities
+    scaled, the new drive's sound speed, time 0."""
+    res = dsph("run", str(POIS), "--out", str(tmp_path), "--max-steps", "0",
+               "--set", "body_force.acceleration=[0.4, 0.0]",
+               "--initial-state", str(straight / "checkpoints"), "--velocity-scale", "2.5")
+    assert res.returncode == 0, res.stderr
+    old = by_id(straight / "checkpoints" / "ckpt_00000300.h5")
+    new = by_id(tmp_path / "checkpoints" / "ckpt_00000000.h5")
+    fluid = old["kind"] == 0
+    assert fluid.any() and (~fluid).any()
+    assert np.array_equal(new["id"], old["id"]) and np.array_equal(new["x"], old["x"])
+    assert np.allclose(new["u"][fluid], 2.5 * old["u"][fluid], rtol=1e-15, atol=0)
+    assert np.abs(old["u"][fluid]).max() > 0
+    # (3.68): c^2 = max(..., g L / Delta rho) grows with the drive (0.1 -> 0.4 m/s^2)
+    assert new["c2"].min() > old["c2"].max()
+    rec = json.loads((tmp_path / "run.json").read_text())
+    assert rec["initial_state"]["velocity_scale"] == 2.5
+    assert rec["initial_state"]["step"] == 300
+    assert json.loads((tmp_path / "summary.json").read_text())["steps"] == 0
+
+
+def test_initial_state_of_other_particles_or_with_restart_is_refused(straight, tmp_path):
+    res = dsph("run", str(POIS), "--out", str(tmp_path), "--set", "poiseuille.resolution=24",
+               "--initial-state", str(straight / "checkpoints"))
+    assert res.returncode == 2
+    assert "cannot start from this checkpoint" in res.stderr
+    assert "[poiseuille] resolution: checkpoint 20, case 24" in res.stderr
+    res = dsph("run", str(POIS), "--out", str(tmp_path), "--restart",
+               str(straight / "checkpoints"), "--initial-state", str(straight / "checkpoints"))
+    assert res.returncode == 2 and "exclude each other" in res.stderr
+    res = dsph("run", str(POIS), "--out", str(tmp_path), "--velocity-scale", "2")
+    assert res.returncode == 2 and "--velocity-scale needs --initial-state" in res.stderr
+    for bad in ("-1", "nan"):
+        res = dsph("run", str(POIS), "--out", str(tmp_path), "--velocity-scale", bad,
+                   "--initial-state", str(straight / "checkpoints"))
+        assert res.returncode == 2 and "must be a finite number >= 0" in res.stderr, bad

@@ -13,7 +13,10 @@ steady state (window: the longest of ten viscous times r^2 / nu (or ten passages
 sample, if shorter), two acoustic crossings of the sample and the Darcy pressure-relaxation
 time of the sample; t_end: --windows windows, default 12) in
 OUT/point_<i>; a point that stopped at steady state or t_end is not run again, one stopped by
-a signal continues from its newest checkpoint (--restart).
+a signal continues from its newest checkpoint (--restart). Each point after the first starts
+from the particles of the previous one (dsph run --initial-state), its velocities scaled by
+the ratio of the target Re to the reached one, so that it starts close to its own steady
+flow; --from-rest starts every point from rest instead.
 
 Writes OUT/sweep.csv (Re, q_1, J_1, k_A, drag form/skin/total, F^D / J_1, T, T_M, Ma, density
 deviation; flow quantities are means over the last window, with the spread of k_A there),
@@ -62,12 +65,15 @@ def point_settings(args, case, g: float, k: float) -> dict[str, float]:
     phi = geo.porosity
     q = k * g / nu
     diffusion = k * rho * c * c / (mu * phi)
-    window = max(min(10.0 * r * r / nu, 10.0 * span * phi / q), 2.0 * span / c,
+    window = max(min(args.viscous_times * r * r / nu, 10.0 * span * phi / q), 2.0 * span / c,
                  span * span / (4 * np.pi**2 * diffusion))
     return {"window": window, "t_end": args.windows * window, "diag": window / 20.0}
 
 
-def run_point(args, case, index: int, g: float, k: float) -> Path:
+def run_point(args, case, index: int, g: float, k: float,
+              start: tuple[Path, float] | None = None) -> Path:
+    """Run (or continue) one point; `start`: the previous point's output directory and the
+    factor by which to scale its velocities, to start from its developed flow."""
     where = args.out / f"point_{index:02d}"
     if completed(where):
         return where
@@ -84,6 +90,9 @@ def run_point(args, case, index: int, g: float, k: float) -> Path:
     ckpts = sorted((where / "checkpoints").glob("ckpt_*.h5")) if where.exists() else []
     if ckpts:
         cmd += ["--restart", str(where / "checkpoints")]
+    elif start is not None:
+        cmd += ["--initial-state", str(start[0] / "checkpoints"),
+                "--velocity-scale", repr(start[1])]
     where.mkdir(parents=True, exist_ok=True)
     env = {**os.environ, "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
     with open(where / "sweep.log", "a") as log:
@@ -210,6 +219,12 @@ def main() -> int:
     ap.add_argument("--set", action="append", default=[], help="section.key=value for every "
                     "point")
     ap.add_argument("--mpi", type=int, default=1, help="ranks per point (mpiexec -n)")
+    ap.add_argument("--viscous-times", type=float, default=10.0, help="steady-state window "
+                    "in viscous times r^2 / nu (or ten passages through the sample, if "
+                    "shorter), unless the acoustic or Darcy-relaxation time is longer")
+    ap.add_argument("--from-rest", action="store_true", help="start every point from rest "
+                    "(default: from the previous point's flow, velocities scaled by the "
+                    "ratio of target to reached Re)")
     ap.add_argument("--windows", type=float, default=12.0, help="t_end of a point that does "
                     "not reach steady state, in steady-state windows (a point interrupted "
                     "earlier continues from its checkpoint with the new t_end)")
@@ -220,10 +235,13 @@ def main() -> int:
     r = 0.5 * case.geometry.length_scale
     k = case.geometry.permeability_estimate()
     rows = []
+    previous = None  # output directory and reached Re of the last point
     for i, re in enumerate(sorted(args.re)):
         g = re * mu**2 / (rho**2 * r * k)
+        start = None if args.from_rest or previous is None else (previous[0],
+                                                                  re / previous[1])
         try:
-            where = run_point(args, case, i, g, k)
+            where = run_point(args, case, i, g, k, start)
         except subprocess.CalledProcessError:
             print(f"point {i} (target Re {re:g}) failed; see {args.out}/point_{i:02d}/"
                   f"sweep.log. Stopping the sweep here (higher Re may not be steady).")
@@ -231,6 +249,7 @@ def main() -> int:
         row = collect(case, where)
         rows.append(row)
         k = row["k_A"]
+        previous = (where, row["Re"])
         print(f"point {i}: target Re {re:g} reached {row['Re']:.4g}, k_A {row['k_A']:.5g} m^2, "
               f"T {row['T']:.4f}, T_M {row['T_M']:.4f}, F^D/J {1 / row['J_over_drag']:.4g}, "
               f"Ma {row['mach']:.3g}, {row['stopped_by']}", flush=True)
