@@ -3,7 +3,9 @@ a signal is continued from its checkpoint instead (dsph.run.completed)."""
 
 import csv
 import json
+import subprocess
 import sys
+from argparse import Namespace
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +15,10 @@ from dsph.run import completed
 from tests.test_porous_flow import square_array
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+import reynolds_sweep  # noqa: E402
 from reynolds_sweep import last_window  # noqa: E402
+
+from dsph.cases import make_case  # noqa: E402
 
 
 @pytest.mark.parametrize("stopped_by, done", [("steady", True), ("end", True),
@@ -48,3 +53,46 @@ def test_sweep_reports_means_over_the_last_window(tmp_path):
     assert m["permeability"] == pytest.approx(tail.mean(), rel=1e-12)
     assert m["q_1"] == pytest.approx(2 * tail.mean(), rel=1e-12)
     assert m["k_spread"] == pytest.approx((tail.max() - tail.min()) / tail.mean(), rel=1e-12)
+
+
+def sweep_commands(monkeypatch, tmp_path, start):
+    """The dsph command lines the sweep would run for one point (subprocess replaced)."""
+    commands = []
+    monkeypatch.setattr(reynolds_sweep.subprocess, "run",
+                        lambda cmd, **kw: commands.append(cmd) or subprocess.CompletedProcess(
+                            cmd, 0))
+    cfg = square_array(0.4, 40)
+    case_file = tmp_path / "square.toml"
+    case_file.write_text(cfg.to_toml())
+    args = Namespace(case=case_file, set=[], windows=3.0, viscous_times=4.0, mpi=1,
+                     out=tmp_path / "sweep")
+    case = make_case(cfg)
+    reynolds_sweep.run_point(args, case, 1, 0.01, case.geometry.permeability_estimate(), start)
+    return commands, case
+
+
+def option(cmd, name):
+    return cmd[cmd.index(name) + 1]
+
+
+def test_sweep_point_starts_from_the_previous_point_then_continues_its_own(
+        monkeypatch, tmp_path):
+    previous = tmp_path / "sweep" / "point_00"
+    (commands,), case = sweep_commands(monkeypatch, tmp_path, (previous, 2.5))
+    assert option(commands, "--initial-state") == str(previous / "checkpoints")
+    assert float(option(commands, "--velocity-scale")) == 2.5
+    assert "--restart" not in commands
+    # window: 4 viscous times r^2 / nu of the fibre (longer than the acoustic and Darcy times
+    # of this square cell), t_end three windows
+    r, nu = 0.5 * case.geometry.length_scale, case.mu / case.rho
+    sets = dict(a.split("=", 1) for a in commands[commands.index("--set") + 1::2]
+                if "=" in a)
+    assert float(sets["steady.window"]) == pytest.approx(4 * r * r / nu, rel=1e-12)
+    assert float(sets["time.t_end"]) == pytest.approx(12 * r * r / nu, rel=1e-12)
+    # once the point has checkpoints of its own it continues from them instead
+    ckpts = tmp_path / "sweep" / "point_01" / "checkpoints"
+    ckpts.mkdir(parents=True)
+    (ckpts / "ckpt_00000100.h5").write_bytes(b"")
+    (again,), _ = sweep_commands(monkeypatch, tmp_path, (previous, 2.5))
+    assert option(again, "--restart") == str(ckpts.parent / "checkpoints")
+    assert "--initial-state" not in again
