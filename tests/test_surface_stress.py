@@ -1,0 +1,128 @@
+"""Continuum-surface-stress kernels (3.60)-(3.63), (4.7) on fixed particle lattices: a flat
+interface feels no force and has unit area per unit length, a circular one has area 2 pi R and
+the interfacial average of the force gives the Young-Laplace pressure sigma / R (the thesis'
+P_C^sa, §4.4), and the contact-line reduction removes exactly the normal component."""
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from dsph.physics import surface_stress as ss
+from dsph.physics.kernels import kernel_spec, normalisation
+from dsph.physics.single_phase import number_density
+
+DX = 1e-5
+SIGMA = 0.01
+W_PHASE, N_PHASE = 0, 1
+
+
+class Lattice:
+    """A square lattice (side n particles, centred on 0) with every particle at the number
+    density of the lattice's interior, so that only the phases break the symmetry; `inner`
+    rows have full support for the force, `mid` rows for the gradients that force reads."""
+
+    def __init__(self, kernel: str, n: int):
+        spec = kernel_spec(kernel)
+        self.h = spec.h_over_dx * DX
+        self.cut = spec.support * self.h
+        self.kernel_id = spec.kernel_id
+        self.alpha = normalisation(spec.kernel_id, 2)
+        g = (np.arange(n) - (n - 1) / 2) * DX
+        self.x = np.array([[a, b] for a in g for b in g])
+        half = (n - 1) / 2 * DX
+        self.mid = np.flatnonzero(np.all(np.abs(self.x) < half - self.cut, axis=1))
+        self.inner = np.flatnonzero(np.all(np.abs(self.x) < half - 2 * self.cut, axis=1))
+        self.tree = cKDTree(self.x)
+        start, nbr = self.lists(self.inner)
+        n0 = number_density(self.inner, start, nbr, self.x, self.h, self.kernel_id,
+                            self.alpha)[0]
+        self.nd = np.full(len(self.x), n0)
+
+    def lists(self, targets):
+        rows = [sorted(set(self.tree.query_ball_point(self.x[i], self.cut)) - {i})
+                for i in targets]
+        start = np.concatenate([[0], np.cumsum([len(r) for r in rows])]).astype(np.int64)
+        return start, np.concatenate(rows).astype(np.int64)
+
+    def interfaces(self, phase, sigma):
+        """Colour gradients at `mid`, interfacial forces (3.62) at `inner`."""
+        n_phases = sigma.shape[0]
+        start, nbr = self.lists(self.mid)
+        grad = np.zeros((self.mid.size, n_phases, 2))
+        ss.colour_gradients(self.mid, start, nbr, self.x, self.nd, phase, n_phases, self.h,
+                            self.kernel_id, self.alpha, grad)
+        stress = np.zeros((len(self.x), 3))
+        packed = np.zeros((self.mid.size, 3))
+        ss.interfacial_stress(grad, phase[self.mid], sigma, packed)
+        stress[self.mid] = packed
+        start, nbr = self.lists(self.inner)
+        force = np.zeros((self.inner.size, 2))
+        ss.interfacial_forces(self.inner, start, nbr, self.x, self.nd, stress, self.h,
+                              self.kernel_id, self.alpha, force)
+        return grad, force
+
+
+@pytest.mark.parametrize("kernel", ["quintic", "wendland_c4"])
+def test_flat_interface_has_unit_area_per_length_and_no_force(kernel):
+    lat = Lattice(kernel, 41)
+    phase = np.where(lat.x[:, 1] > 0.25 * DX, N_PHASE, W_PHASE)  # between two rows
+    grad, force = lat.interfaces(phase, ss.tension_matrix(2, {(0, 1): SIGMA}))
+    # area of the interface inside a column strip of the mid rows, per unit strip width
+    xm = lat.x[lat.mid]
+    strip = np.abs(xm[:, 0]) < 5.5 * DX  # 11 columns
+    area = ss.interfacial_area(grad[strip], lat.nd[lat.mid][strip], phase[lat.mid][strip],
+                               W_PHASE, N_PHASE)
+    assert area / (11 * DX) == pytest.approx(1.0, abs=0.01)
+    # the gradient points from w to n, along +y, on both sides
+    g = np.where((phase[lat.mid] == W_PHASE)[:, None], grad[:, N_PHASE], grad[:, W_PHASE])
+    big = np.linalg.norm(g, axis=1) > 1e-6 / DX
+    assert big.any() and np.all(g[big, 1] > 0)
+    assert np.abs(g[big, 0]).max() < 1e-9 * np.abs(g[big, 1]).max()
+    # a flat interface has no curvature: no net force anywhere (to round-off)
+    scale = SIGMA / DX * DX**2  # sigma kappa delta V with kappa ~ 1 / dx
+    assert np.abs(force).max() < 1e-9 * scale
+
+
+@pytest.mark.parametrize("kernel, tolerance", [("quintic", 0.02), ("wendland_c4", 0.02)])
+def test_circle_has_area_2_pi_r_and_surface_averaged_pressure_sigma_over_r(kernel, tolerance):
+    lat = Lattice(kernel, 61)
+    phase = np.where(np.hypot(*lat.x.T) < 16 * DX, N_PHASE, W_PHASE)
+    radius = np.sqrt(np.sum(phase == N_PHASE) / np.pi) * DX  # of the discretised disc
+    grad, force = lat.interfaces(phase, ss.tension_matrix(2, {(0, 1): SIGMA}))
+    area = ss.interfacial_area(grad, lat.nd[lat.mid], phase[lat.mid], W_PHASE, N_PHASE)
+    assert area / (2 * np.pi * radius) == pytest.approx(1.0, abs=0.005)
+    p_sa = np.linalg.norm(force, axis=1).sum() / area
+    assert p_sa / (SIGMA / radius) == pytest.approx(1.0, abs=tolerance)
+    # the force pulls towards the centre of curvature, and sums to zero
+    r = np.hypot(*lat.x[lat.inner].T)
+    off_centre = r > 0
+    radial = np.sum(force * lat.x[lat.inner], axis=1)[off_centre] / r[off_centre]
+    assert -radial.sum() > 0.9 * np.abs(radial).sum()
+    assert np.linalg.norm(force.sum(axis=0)) < 1e-10 * np.abs(force).sum()
+
+
+def test_tension_of_pairs_not_present_at_a_particle_adds_nothing():
+    lat = Lattice("wendland_c4", 41)
+    phase = np.where(lat.x[:, 1] > 0.25 * DX, N_PHASE, W_PHASE)
+    sigma_wn = ss.tension_matrix(2, {(0, 1): SIGMA})
+    sigma_all = ss.tension_matrix(2, {(0, 1): SIGMA, (0, 2): 0.3, (1, 2): 0.7})
+    _, f1 = lat.interfaces(phase, sigma_wn)
+    _, f2 = lat.interfaces(phase, sigma_all)  # no solid particle anywhere
+    assert np.array_equal(f1, f2)
+
+
+def test_contact_line_reduction_removes_only_the_normal_component():
+    rng = np.random.default_rng(0)
+    force = rng.normal(size=(5, 2))
+    grad = np.zeros((5, 3, 2))
+    grad[:, 2] = rng.normal(size=(5, 2))  # gradient towards the solid (phase 2)
+    grad[4, 2] = 0.0  # this particle does not see the solid
+    phase = np.array([0, 1, 0, 1, 0])
+    reduced = force.copy()
+    ss.reduce_at_solid(reduced, grad, phase, 2)
+    n = grad[:4, 2] / np.linalg.norm(grad[:4, 2], axis=1)[:, None]
+    assert np.abs(np.sum(reduced[:4] * n, axis=1)).max() < 1e-14
+    tangent = np.stack([-n[:, 1], n[:, 0]], axis=1)
+    assert np.allclose(np.sum(reduced[:4] * tangent, 1), np.sum(force[:4] * tangent, 1),
+                       rtol=1e-13, atol=0)
+    assert np.array_equal(reduced[4], force[4])
