@@ -1,10 +1,11 @@
 """Case files: TOML -> a validated, fully resolved case description.
 
-A case file has fixed sections (``case``, ``fluid``, ``body_force``, ``sph``, ``time``,
-``output``, ``parallel``) and one section named after its builder (``[poiseuille]``,
-``[cavity]``, ``[periodic_box]``) whose keys the builder declares. Every key has a type, a
-default and a rule; anything else (a misspelled key, a wrong type, an impossible value) raises
-:class:`ConfigError` naming the key and what is allowed, before any particle exists.
+A case file has fixed sections (``case``, ``fluid``, ``non_wetting``, ``tension``,
+``body_force``, ``sph``, ``time``, ``output``, ``parallel``, ...) and one section named after
+its builder (``[poiseuille]``, ``[cavity]``, ...) whose keys the builder declares. Every key
+has a type, a default and a rule; anything else (a misspelled key, a wrong type, an impossible
+value) raises :class:`ConfigError` naming the key and what is allowed, before any particle
+exists.
 """
 
 from __future__ import annotations
@@ -60,7 +61,7 @@ def unit_interval(v: Any) -> str | None:
 
 
 BUILDERS = ("poiseuille", "cavity", "periodic_box", "sphere_packing", "fibres", "image",
-            "plane_channel")
+            "plane_channel", "droplet")
 
 CORE_SCHEMA: dict[str, dict[str, Key]] = {
     "case": {
@@ -73,6 +74,27 @@ CORE_SCHEMA: dict[str, dict[str, Key]] = {
     "fluid": {
         "density": Key("float", 1.0, "rest density rho_0 [kg/m^3]", check=positive),
         "viscosity": Key("float", 0.01, "dynamic viscosity mu [Pa s]", check=positive),
+    },
+    "non_wetting": {
+        "density": Key("float", None, "rest density of the non-wetting phase n [kg/m^3]; set "
+                       "it (and viscosity) for two-phase flow, where [fluid] is the wetting "
+                       "phase w", optional=True, check=positive),
+        "viscosity": Key("float", None, "dynamic viscosity of the non-wetting phase [Pa s]",
+                         optional=True, check=positive),
+    },
+    "tension": {
+        "wn": Key("float", 0.0, "interfacial tension sigma_wn between the fluids [N/m]",
+                  check=non_negative),
+        "ws": Key("float", 0.0, "interfacial tension sigma_ws, wetting fluid - solid [N/m]",
+                  check=non_negative),
+        "ns": Key("float", None, "interfacial tension sigma_ns, non-wetting fluid - solid "
+                  "[N/m]; default 0, or from contact_angle", optional=True,
+                  check=non_negative),
+        "contact_angle": Key("float", None, "static contact angle theta [degrees], measured "
+                             "in the wetting phase; sets sigma_ns = sigma_ws + sigma_wn "
+                             "cos(theta) by Young's equation (2.86)", optional=True,
+                             check=lambda v: None if 0 <= v <= 180
+                             else "must lie in [0, 180] degrees"),
     },
     "body_force": {
         "acceleration": Key("floats", None, "body acceleration b [m/s^2], one entry per "
@@ -335,10 +357,44 @@ def _check_cross_keys(data: dict[str, dict[str, Any]], source: str) -> None:
     if data["parallel"]["axis"] >= dim:
         raise ConfigError(f"{_where(source, 'parallel', 'axis')}: must be below dim = {dim}, "
                           f"got {data['parallel']['axis']}")
+    _check_phases(data, source)
     if data["sph"]["h_over_dx"] is None:
         from dsph.physics.kernels import kernel_spec
 
         data["sph"]["h_over_dx"] = kernel_spec(data["sph"]["kernel"]).h_over_dx
+
+
+def _check_phases(data: dict[str, dict[str, Any]], source: str) -> None:
+    nw, ten = data["non_wetting"], data["tension"]
+    if (nw["density"] is None) != (nw["viscosity"] is None):
+        missing = "viscosity" if nw["viscosity"] is None else "density"
+        raise ConfigError(f"{_where(source, 'non_wetting', missing)}: a non-wetting phase needs "
+                          f"both density and viscosity; set it, or remove [non_wetting] for "
+                          f"single-phase flow")
+    two_phase = nw["density"] is not None
+    if not two_phase:
+        given = [k for k in ("wn", "ws") if ten[k] != 0.0] + [
+            k for k in ("ns", "contact_angle") if ten[k] is not None]
+        if given:
+            raise ConfigError(f"{_where(source, 'tension', given[0])}: interfacial tensions "
+                              f"need a second fluid; set [non_wetting] density and viscosity, "
+                              f"or remove [tension]")
+        return
+    if ten["contact_angle"] is not None:
+        ns = ten["ws"] + ten["wn"] * math.cos(math.radians(ten["contact_angle"]))
+        if ten["ns"] is not None and not math.isclose(ten["ns"], max(ns, 0.0), rel_tol=1e-12,
+                                                      abs_tol=1e-15 * ten["wn"]):
+            raise ConfigError(f"{_where(source, 'tension', 'ns')}: give either ns or "
+                              f"contact_angle, not both (Young's equation (2.86) links them: "
+                              f"this contact angle means ns = {ns:g} N/m)")
+        if ns < -1e-15 * max(ten["wn"], 1e-300):
+            raise ConfigError(f"{_where(source, 'tension', 'contact_angle')}: "
+                              f"{ten['contact_angle']:g} degrees with ws = {ten['ws']:g} N/m "
+                              f"needs a negative sigma_ns ({ns:g} N/m); raise ws to at least "
+                              f"{-ten['wn'] * math.cos(math.radians(ten['contact_angle'])):g}")
+        ten["ns"] = max(ns, 0.0)  # cos(90 deg) is 6e-17, not 0
+    elif ten["ns"] is None:
+        ten["ns"] = 0.0
 
 
 def load(path: str | Path, overrides: list[str] | None = None) -> Config:

@@ -19,6 +19,7 @@ import numpy as np
 from mpi4py import MPI
 
 from dsph import __version__
+from dsph.analysis import two_phase
 from dsph.analysis.steady import SteadyState
 from dsph.cases import Case, make_case
 from dsph.config import Config, ConfigError, restart_mismatches
@@ -35,7 +36,7 @@ from dsph.io.snapshots import write_snapshot, write_xdmf
 from dsph.parallel.balance import Rebalancing
 from dsph.parallel.decomposition import DecompositionError, Slabs, equal_slabs
 from dsph.particles import FLUID, Particles
-from dsph.physics import eos
+from dsph.physics import eos, surface_stress
 from dsph.physics.kernels import kernel_spec
 from dsph.solver import Numerics, Simulation, SimulationError
 
@@ -54,10 +55,16 @@ def derived_numbers(cfg: Config, case: Case) -> dict[str, float]:
     u_ref, l_ref = case.reference_scales()
     u_ref = cfg["sph"]["reference_velocity"] or u_ref
     l_ref = cfg["sph"]["reference_length"] or l_ref
-    rho, mu = cfg["fluid"]["density"], cfg["fluid"]["viscosity"]
+    fluids = fluid_phases(cfg)
+    sigma = cfg["tension"]["wn"]
     body = float(np.linalg.norm(cfg["body_force"]["acceleration"]))
-    c2 = eos.sound_speed_squared(u_ref, l_ref, mu, rho, body, cfg["sph"]["density_variation"])
-    dt_stable = eos.stable_time_step(h, math.sqrt(c2), rho, mu, body)
+    c2_phases = [eos.sound_speed_squared(u_ref, l_ref, mu, rho, body,
+                                         cfg["sph"]["density_variation"], sigma)
+                 for rho, mu in fluids]
+    c2 = max(c2_phases)
+    rho_c2 = max(c * rho for c, (rho, _) in zip(c2_phases, fluids, strict=True))
+    dt_stable = eos.stable_time_step(h, math.sqrt(c2), min(r for r, _ in fluids),
+                                     max(m for _, m in fluids), body, sigma)
     dt = cfg["time"]["dt"]
     if dt is not None and dt > dt_stable * (1 + 1e-12):
         raise ConfigError(f"{cfg.source}: [time] dt: {dt:g} s exceeds the stability bound "
@@ -65,8 +72,30 @@ def derived_numbers(cfg: Config, case: Case) -> dict[str, float]:
     return {"dx": dx, "h": h, "cutoff": spec.support * h, "u_ref": u_ref, "l_ref": l_ref,
             "c2": c2, "sound_speed": math.sqrt(c2), "dt_stable": dt_stable,
             "dt": dt if dt is not None else dt_stable,
-            "p0": cfg["sph"]["background_pressure"] * c2 * rho,
-            "p_b": cfg["sph"]["transport_pressure"] * c2 * rho}
+            "p0": cfg["sph"]["background_pressure"] * rho_c2,
+            "p_b": cfg["sph"]["transport_pressure"] * rho_c2,
+            **{f"c2_phase{k}": c for k, c in enumerate(c2_phases)}}
+
+
+def fluid_phases(cfg: Config) -> list[tuple[float, float]]:
+    """(rho_0, mu) of each fluid phase: [fluid] (the wetting phase w, or the only fluid) and,
+    for two-phase flow, [non_wetting] (n)."""
+    phases = [(cfg["fluid"]["density"], cfg["fluid"]["viscosity"])]
+    nw = cfg["non_wetting"]
+    if nw["density"] is not None:
+        phases.append((nw["density"], nw["viscosity"]))
+    return phases
+
+
+def tension_matrix(cfg: Config) -> np.ndarray | None:
+    """σ between the phases w, n and the solid (surface_stress numbering), or None when no
+    interfacial tension acts (single phase, or all σ zero)."""
+    fluids = fluid_phases(cfg)
+    t = cfg["tension"]
+    if len(fluids) < 2 or not any((t["wn"], t["ws"], t["ns"])):
+        return None
+    return surface_stress.tension_matrix(2, {(0, 1): t["wn"], (0, 2): t["ws"],
+                                             (1, 2): t["ns"]})
 
 
 def numerics(cfg: Config, derived: dict[str, float], domain: Domain) -> Numerics:
@@ -75,7 +104,8 @@ def numerics(cfg: Config, derived: dict[str, float], domain: Domain) -> Numerics
         dim=cfg.dim, dx=derived["dx"], h=derived["h"], kernel_id=spec.kernel_id,
         support=spec.support, body=np.array(cfg["body_force"]["acceleration"], dtype=float),
         p0=derived["p0"], dt=derived["dt"], skin=cfg["parallel"]["skin"],
-        transport_pressure=derived["p_b"])
+        transport_pressure=derived["p_b"], n_phases=len(fluid_phases(cfg)) + 1,
+        tension=tension_matrix(cfg))
     if num.rehome_margin < 0.5 * num.list_skin:
         least = num.list_skin * (1 + 0.5 / 0.9) / num.cutoff
         raise ConfigError(f"{cfg.source}: [parallel] skin: {num.skin:g} leaves the halo no "
@@ -108,9 +138,9 @@ def setup(comm: MPI.Comm, cfg: Config, restart: Checkpoint | None = None,
     if source is not None:
         P = particles_from_checkpoint(cfg.dim, source)
     else:
-        P = build_particles(comm, cfg, case, slabs, num, derived["c2"])
+        P = build_particles(comm, cfg, case, slabs, num, derived)
     if initial is not None:
-        initial.apply(P, derived["c2"])
+        initial.apply(P, phase_properties(cfg, derived)[2])
     rebalancing = Rebalancing(enabled=cfg["parallel"]["rebalance"],
                               threshold=cfg["parallel"]["imbalance_threshold"])
     sim = Simulation(comm, P, domain, slabs, num, rebalancing,
@@ -125,20 +155,28 @@ def setup(comm: MPI.Comm, cfg: Config, restart: Checkpoint | None = None,
 
 
 def build_particles(comm: MPI.Comm, cfg: Config, case: Case, slabs: Slabs, num: Numerics,
-                    c2: float) -> Particles:
+                    derived: dict[str, float]) -> Particles:
     init = case.build(comm.Get_rank(), slabs.slab(comm.Get_rank()), slabs.axis)
     n = len(init.ids)
     P = Particles.empty(cfg.dim, n)
-    rho0 = cfg["fluid"]["density"]
+    fluids = fluid_phases(cfg)
+    phase = np.where(init.kind == FLUID, 0 if init.phase is None else init.phase, len(fluids))
+    bad = (init.kind == FLUID) & ((phase < 0) | (phase >= len(fluids)))
+    if bad.any():
+        raise ConfigError(f"{cfg.source}: the {cfg.builder} builder places particles of fluid "
+                          f"phase {int(phase[bad][0])}, but the case has {len(fluids)} fluid "
+                          f"phase(s); set [non_wetting] density and viscosity for two")
+    rho0, mu, c2 = phase_properties(cfg, derived)
     P.arrays["id"][:] = init.ids
     P.arrays["x"][:] = init.x
     P.arrays["x_ref"][:] = init.x
     P.arrays["u"][:] = np.where(init.kind[:, None] == FLUID, init.u, 0.0)
     P.arrays["kind"][:] = init.kind
-    P.arrays["m"][:] = rho0 * num.dx**cfg.dim
-    P.arrays["rho0"][:] = rho0
-    P.arrays["mu"][:] = cfg["fluid"]["viscosity"]
-    P.arrays["c2"][:] = c2
+    P.arrays["phase"][:] = phase
+    P.arrays["m"][:] = rho0[phase] * num.dx**cfg.dim
+    P.arrays["rho0"][:] = rho0[phase]
+    P.arrays["mu"][:] = mu[phase]
+    P.arrays["c2"][:] = c2[phase]
     P.arrays["wall_u"][:] = init.wall_u
     P.check()
     n_fluid = comm.allreduce(int(np.sum(P.kind == FLUID)))
@@ -146,6 +184,18 @@ def build_particles(comm: MPI.Comm, cfg: Config, case: Case, slabs: Slabs, num: 
         raise ConfigError(f"{cfg.source}: the geometry holds no fluid particles; check the "
                           f"[{cfg.builder}] keys")
     return P
+
+
+def phase_properties(cfg: Config, derived: dict[str, float]
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """rho_0, mu and c^2 indexed by phase (fluids, then the solid, whose wall ghosts take the
+    first fluid's values for their equation of state)."""
+    fluids = fluid_phases(cfg)
+    rho0 = np.array([r for r, _ in fluids] + [fluids[0][0]])
+    mu = np.array([m for _, m in fluids] + [fluids[0][1]])
+    c2 = np.array([derived[f"c2_phase{k}"] for k in range(len(fluids))]
+                  + [derived["c2_phase0"]])
+    return rho0, mu, c2
 
 
 def particles_from_checkpoint(dim: int, ckpt: Checkpoint) -> Particles:
@@ -168,10 +218,10 @@ class InitialState:
     checkpoint: Checkpoint
     velocity_scale: float = 1.0
 
-    def apply(self, P: Particles, c2: float) -> None:
+    def apply(self, P: Particles, c2_by_phase: np.ndarray) -> None:
         fluid = P.kind == FLUID
         P.arrays["u"][fluid] *= self.velocity_scale
-        P.arrays["c2"][:] = c2
+        P.arrays["c2"][:] = c2_by_phase[P.phase]
         P.arrays["x_ref"][:] = P.arrays["x"]
 
 
@@ -220,6 +270,7 @@ class Output:
         self.snapshots: list[tuple[float, str, int, int]] = []
         self.diag = DiagnosticsFile(outdir / "diagnostics.csv", sim.rank)
         self.kernel = cfg["sph"]["kernel"]
+        self.tension_wn = cfg["tension"]["wn"]
         st = cfg["steady"]
         self.steady = None if st["window"] is None else SteadyState(st["tolerance"], st["window"])
 
@@ -244,6 +295,10 @@ class Output:
             row: dict[str, Any] = self.sim.diagnostics()
             if self.steady is not None:
                 row["energy_change"] = self.steady.update(t, row["kinetic_energy"])
+            if self.sim.num.n_phases > 2:
+                row.update(two_phase.measures(
+                    self.sim.comm, self.sim.phase_sums(self.tension_wn),
+                    self.case.sample_volume(self.sim), self.sim.num.dim))
             row.update(self.case.diagnostics(self.sim))
             self.diag.write(row)
             while self.next_diag <= t + eps:

@@ -23,7 +23,7 @@ from dsph.parallel import balance, exchange, reductions
 from dsph.parallel.balance import Rebalancing
 from dsph.parallel.decomposition import Slabs
 from dsph.particles import FLUID, WALL, Particles
-from dsph.physics import eos, single_phase, transport_velocity, walls
+from dsph.physics import eos, single_phase, surface_stress, transport_velocity, walls
 from dsph.physics.kernels import normalisation
 from dsph.physics.single_phase import number_density
 
@@ -58,6 +58,12 @@ class Numerics:
     dt: float
     skin: float  # fraction of k h
     transport_pressure: float = 0.0  # p_b of the transport-velocity correction; 0: off
+    n_phases: int = 2  # fluid phases and the solid (the last phase), surface_stress numbering
+    tension: np.ndarray | None = None  # sigma between phases; None: no interfacial forces
+
+    @property
+    def solid(self) -> int:
+        return self.n_phases - 1
 
     @property
     def cutoff(self) -> float:
@@ -128,6 +134,7 @@ class Neighbourhood:
     kinds: np.ndarray
     ms: np.ndarray
     mus: np.ndarray
+    phases: np.ndarray
 
 
 @dataclass
@@ -208,7 +215,7 @@ class Simulation:
             comm, np.column_stack([x[idx] + plan.shift, P.m[idx], P.mu[idx]]),
             plan.send_rows, plan.recv_rows)
         halo_i = exchange.alltoallv(
-            comm, np.column_stack([P.id[idx], P.kind[idx], plan.code]),
+            comm, np.column_stack([P.id[idx], P.kind[idx], plan.code, P.phase[idx]]),
             plan.send_rows, plan.recv_rows)
         d = num.dim
         home = exchange.image_code((0,) * d)
@@ -234,11 +241,34 @@ class Simulation:
             own_pos=inv[:n_own], own_fluid=own_fluid, own_wall=own_wall,
             fluid_t=inv[own_fluid], wall_t=inv[own_wall], nbr_start=nbr_start, nbr=nbr,
             kinds=kinds, ms=np.concatenate([P.m, halo_f[:, d]])[order],
-            mus=np.concatenate([P.mu, halo_f[:, d + 1]])[order])
+            mus=np.concatenate([P.mu, halo_f[:, d + 1]])[order],
+            phases=np.ascontiguousarray(np.concatenate([P.phase, halo_i[:, 3]])[order]))
 
     def evaluate(self, x: np.ndarray, u: np.ndarray, nb: Neighbourhood) -> Fields:
         """Accelerations of the owned particles at positions x and velocities u, with the
         neighbour lists nb (built at positions no further than list_skin / 2 from x)."""
+        num, P = self.num, self.particles
+        d = num.dim
+        xs, vs, nds, ps = self._pair_fields(x, u, nb)
+        nf = nb.fluid_t.size
+        f = nb.own_fluid
+        acc_t = np.empty((nf, d))
+        state = single_phase.pack_pair_state(xs, vs, ps, nds, nb.mus, nb.kinds)
+        single_phase.accelerations(
+            nb.fluid_t, nb.nbr_start[:nf + 1], nb.nbr, state, nb.ms, num.body, num.h,
+            num.kernel_id, num.alpha, acc_t)
+        if num.tension is not None:
+            force, _ = self._interfacial_forces(nb, xs, nds, num.tension)
+            acc_t += force / P.m[f][:, None]
+        acc = np.zeros((P.n, d))
+        acc[f] = acc_t
+        return Fields(acc=acc, pressure=ps[nb.own_pos], number_density=nds[nb.own_pos],
+                      pairs=int(nb.nbr_start[nf]), pair_state=state)
+
+    def _pair_fields(self, x: np.ndarray, u: np.ndarray, nb: Neighbourhood
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Positions, velocities, number densities and pressures of owned and halo particles
+        in cell order, wall ghosts extrapolated (3.48, 3.54): what every pair loop reads."""
         comm, num, P = self.comm, self.num, self.particles
         plan = nb.plan
         idx = plan.index
@@ -276,16 +306,34 @@ class Simulation:
         ps[rp] = got[:, 0]
         nds[rp] = got[:, 1]
         vs[rp] = got[:, 2:]
+        return xs, vs, nds, ps
 
-        acc_t = np.empty((nf, d))
-        state = single_phase.pack_pair_state(xs, vs, ps, nds, nb.mus, nb.kinds)
-        single_phase.accelerations(
-            nb.fluid_t, nb.nbr_start[:nf + 1], nb.nbr, state, nb.ms, num.body, num.h,
-            num.kernel_id, num.alpha, acc_t)
-        acc = np.zeros((P.n, d))
-        acc[f] = acc_t
-        return Fields(acc=acc, pressure=ps[nb.own_pos], number_density=nds[nb.own_pos],
-                      pairs=int(nb.nbr_start[nf]), pair_state=state)
+    def _interfacial_forces(self, nb: Neighbourhood, xs: np.ndarray, nds: np.ndarray,
+                            tension: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Reduced interfacial force (3.60)-(3.63) on the owned fluid (in the order of
+        nb.fluid_t) and the colour gradients of the owned fluid, then walls. The stress
+        tensors of fluid and wall particles are computed by their owners and sent to the
+        ranks that hold them as halo (or periodic image)."""
+        num = self.num
+        d = num.dim
+        nf = nb.fluid_t.size
+        targets = np.concatenate([nb.fluid_t, nb.wall_t])
+        grad = np.empty((targets.size, num.n_phases, d))
+        surface_stress.colour_gradients(targets, nb.nbr_start, nb.nbr, xs, nds, nb.phases,
+                                        num.n_phases, num.solid, num.h, num.kernel_id,
+                                        num.alpha, grad)
+        packed = np.empty((targets.size, surface_stress.stress_components(d)))
+        surface_stress.interfacial_stress(grad, nb.phases[targets], tension, packed)
+        stress = np.zeros((xs.shape[0], packed.shape[1]))
+        stress[targets] = packed
+        stress[nb.recv_pos] = exchange.alltoallv(self.comm, stress[nb.send_pos],
+                                                  nb.plan.send_rows, nb.plan.recv_rows)
+        force = np.empty((nf, d))
+        surface_stress.interfacial_forces(nb.fluid_t, nb.nbr_start[:nf + 1], nb.nbr, xs,
+                                          nds, stress, num.h, num.kernel_id, num.alpha, force)
+        surface_stress.reduce_at_solid(force, np.ascontiguousarray(grad[:nf]),
+                                       nb.phases[nb.fluid_t], num.solid)
+        return force, grad
 
     def _shift_velocity(self, nb: Neighbourhood, state: np.ndarray) -> np.ndarray:
         """du of the transport-velocity correction from an evaluation's packed state."""
@@ -588,6 +636,27 @@ class Simulation:
         single_phase.wall_forces(nb.fluid_t, nb.nbr_start[:nf + 1], nb.nbr, f.pair_state,
                                  num.h, num.kernel_id, num.alpha, pressure, viscous)
         return pressure, viscous
+
+    def phase_sums(self, tension_wn: float) -> dict[str, np.ndarray]:
+        """This rank's part of the two-phase measures at the current state (the caller
+        reduces): per owned particle phase, volume 1/n, pressure, velocity; colour gradients
+        of fluid and wall particles; the reduced interfacial force of the wn interface alone
+        (3.62, 3.63) on the fluid; viscous forces summed by phase pair."""
+        self.current_fields()  # valid lists at the current positions
+        num, nb, P = self.num, self._nb, self.particles
+        xs, vs, nds, ps = self._pair_fields(P.x, P.u, nb)
+        wn = np.zeros((num.n_phases, num.n_phases))
+        wn[0, 1] = wn[1, 0] = tension_wn
+        force_wn, grad = self._interfacial_forces(nb, xs, nds, wn)
+        nf = nb.fluid_t.size
+        state = single_phase.pack_pair_state(xs, vs, ps, nds, nb.mus, nb.kinds)
+        viscous = np.zeros((num.n_phases, num.n_phases, num.dim))
+        single_phase.viscous_by_phase(nb.fluid_t, nb.nbr_start[:nf + 1], nb.nbr, state,
+                                      nb.phases, num.h, num.kernel_id, num.alpha, viscous)
+        targets = np.concatenate([nb.fluid_t, nb.wall_t])
+        return {"phase": nb.phases[targets], "volume": 1.0 / nds[targets],
+                "pressure": ps[targets], "velocity": vs[targets], "grad": grad,
+                "force_wn": force_wn, "viscous": viscous, "fluid_rows": nf}
 
     # ------------------------------------------------------------------ reductions
     def global_count(self) -> int:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dsph.cases import (
     cavity,
+    droplet,
     fibres,
     image,
     periodic_box,
@@ -26,6 +27,7 @@ BUILDER_CLASSES: dict[str, type[Case]] = {
     "fibres": fibres.FibreFlow,
     "image": image.ImageFlow,
     "plane_channel": plane_channel.PlaneChannelFlow,
+    "droplet": droplet.Droplet,
 }
 
 

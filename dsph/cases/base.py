@@ -23,6 +23,7 @@ class InitialParticles:
     kind: np.ndarray
     u: np.ndarray
     wall_u: np.ndarray
+    phase: np.ndarray | None = None  # fluid phase of each particle (0 = w, 1 = n); None: all 0
 
 
 class Case:
@@ -54,6 +55,15 @@ class Case:
 
     def build(self, rank: int, slab: tuple[float, float], axis: int) -> InitialParticles:
         raise NotImplementedError
+
+    def sample_volume(self, sim) -> float:
+        """V of the specific interfacial areas a_ab = A_ab / V: here the fluid volume
+        (collective call); porous samples give their bulk volume."""
+        from dsph.parallel.reductions import sum_over_ranks
+        from dsph.particles import FLUID
+
+        n = sum_over_ranks(sim.comm, float(np.sum(sim.particles.kind == FLUID)))
+        return n * self.dx**self.dim
 
     # diagnostics and validation ----------------------------------------------
     def diagnostics(self, sim) -> dict[str, float]:

@@ -5,7 +5,8 @@ m_i du_i/dt = Σ_j F^V_ij - Σ_j F^P_ij + m_i b                                 
 - pressure (3.55):  F^P_ij = (p_i/n_i^2 + p_j/n_j^2) dW_ij/dr_ij (x_i - x_j)/r_ij, with p*_j for
   wall ghosts;
 - drag on the solid (5.4): F^D = -Σ_fluid Σ_wall (-F^P_ij + F^V_ij), form drag and skin
-  friction apart (`wall_forces`);
+  friction apart (`wall_forces`); viscous forces summed by phase pair for the two-phase
+  interaction forces F^V_wn, F^V_fs of §6.2.3 (`viscous_by_phase`);
 - viscous (3.59):   F^V_ij = (1/n_i^2 + 1/n_j^2) μ_ij (u_i - u_j)/r_ij dW_ij/dr_ij, with
   μ_ij = 2 μ_i μ_j / (μ_i + μ_j) between fluid particles (periodic images included) and
   μ_ij = μ_i against wall ghosts, whose velocity is the fictitious u*_j of (3.48).
@@ -138,6 +139,50 @@ def _wall_forces(targets, nbr_start, nbr, state, h, kernel_id, alpha, pressure, 
             for a in range(dim):
                 pressure[a] -= fp * d[a]
                 viscous[a] += fv * (state[i, dim + a] - state[j, dim + a])
+
+
+@numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+def _viscous_by_phase(targets, nbr_start, nbr, state, phase, h, kernel_id, alpha, out):
+    """out[a, b, :] += Σ over fluid targets i of phase a and neighbours j of phase b of the
+    viscous pair force F^V_ij (3.59) on i: the viscous interaction between fluids (a != b,
+    both fluid) and between a fluid and the solid (b = the solid phase), §6.2.3."""
+    kernel_id = numba.literally(kernel_id)
+    dim = out.shape[2]
+    c_in2 = 2 * dim + INV_N2
+    c_mu = 2 * dim + VISCOSITY
+    c_wall = 2 * dim + IS_WALL
+    inv_h = 1.0 / h
+    norm = alpha / h ** (dim + 2)
+    for t in range(targets.size):
+        i = targets[t]
+        mu_i = state[i, c_mu]
+        pa = phase[i]
+        for q in range(nbr_start[t], nbr_start[t + 1]):
+            j = nbr[q]
+            pb = phase[j]
+            if pb == pa:
+                continue  # forces within a phase cancel in its total
+            r2 = 0.0
+            for a in range(dim):
+                r2 += (state[i, a] - state[j, a]) ** 2
+            dwr = norm * shape_derivative_over_q(math.sqrt(r2) * inv_h, kernel_id)
+            mu_j = state[j, c_mu]
+            if state[j, c_wall] != 0.0:
+                mu_ij = mu_i
+            else:
+                mu_ij = 2.0 * mu_i * mu_j / (mu_i + mu_j)
+            fv = (state[i, c_in2] + state[j, c_in2]) * mu_ij * dwr
+            for a in range(dim):
+                out[pa, pb, a] += fv * (state[i, dim + a] - state[j, dim + a])
+
+
+@numba.njit(cache=True)
+def viscous_by_phase(targets, nbr_start, nbr, state, phase, h, kernel_id, alpha, out):
+    """Viscous pair forces summed by the phases of the two partners; see _viscous_by_phase."""
+    if kernel_id == QUINTIC:
+        _viscous_by_phase(targets, nbr_start, nbr, state, phase, h, QUINTIC, alpha, out)
+    else:
+        _viscous_by_phase(targets, nbr_start, nbr, state, phase, h, WENDLAND_C4, alpha, out)
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)

@@ -37,10 +37,15 @@ def stress_components(dim: int) -> int:
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
-def _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, h, kernel_id, alpha,
-                      out):
+def _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h, kernel_id,
+                      alpha, out):
     """out[t, q, :] = grad C^{p q} (3.60) at target t of phase p, for every phase q != p
-    (zero for q == p)."""
+    (zero for q == p).
+
+    At wall ghosts (phase `solid`, C_i = 1 for every pair) the S0 term, the discrete gradient
+    of a constant, is left out: the ghost layer is only k h thick, so a ghost's support is cut
+    on the solid side, where a filled solid would cancel S0; the solid's own neighbours then
+    need not be listed either."""
     kernel_id = numba.literally(kernel_id)
     dim = x.shape[1]
     inv_h = 1.0 / h
@@ -74,8 +79,9 @@ def _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, h, kernel
                     out[t, q, a] = 0.0
                 continue
             c_i = 0.0 if p < q else 1.0
+            c_0 = 0.0 if p == solid else c_i
             for a in range(dim):
-                out[t, q, a] = nd[i] * (c_i * s0[a] + (1.0 - 2.0 * c_i) * s_q[q, a])
+                out[t, q, a] = nd[i] * (c_0 * s0[a] + (1.0 - 2.0 * c_i) * s_q[q, a])
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
@@ -167,15 +173,15 @@ def reduce_at_solid(force, grad, phase, solid):
 
 
 @numba.njit(cache=True)
-def colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, h, kernel_id, alpha,
-                     out):
+def colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h, kernel_id,
+                     alpha, out):
     """(3.60) at the targets for all phase pairs they belong to; see _colour_gradients."""
     if kernel_id == QUINTIC:
-        _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, h, QUINTIC, alpha,
-                          out)
-    else:
-        _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, h, WENDLAND_C4,
+        _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h, QUINTIC,
                           alpha, out)
+    else:
+        _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h,
+                          WENDLAND_C4, alpha, out)
 
 
 @numba.njit(cache=True)

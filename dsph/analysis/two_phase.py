@@ -1,0 +1,89 @@
+"""Two-phase measures of a run (§4.4, §4.5, §6.2.3), global over ranks.
+
+- saturations S_a = N_a / (N_w + N_n) (particle counts, as §4.5);
+- phase means <f>^a = arithmetic mean over the particles of phase a (4.5): pressure, velocity;
+- capillary pressure from volume averages P_C^va = <p>^n - <p>^w (4.6), and from the
+  interfacial average P_C^sa = Σ_i |F~_i^{S,wn}| / A_wn (§4.4);
+- interfacial areas A_ab = Σ_i delta_i^ab / n_i (4.7) for wn, ws, ns, and specific areas
+  a_ab = A_ab / V (V: the sample volume);
+- viscous interaction forces (§6.2.3): F^V_wn on the wetting phase from the non-wetting one,
+  F^V_ws and F^V_ns on each fluid from the solid, and F^V_fs = F^V_ws + F^V_ns.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from mpi4py import MPI
+
+from dsph.parallel.reductions import sums_over_ranks
+
+W, N, S = 0, 1, 2
+AXES = "xyz"
+
+
+def _area(grad: np.ndarray, phase: np.ndarray, volume: np.ndarray, a: int, b: int) -> float:
+    on_a = phase == a
+    on_b = phase == b
+    return float(np.sum(np.linalg.norm(grad[on_a, b], axis=1) * volume[on_a])
+                 + np.sum(np.linalg.norm(grad[on_b, a], axis=1) * volume[on_b]))
+
+
+def local_vector(sums: dict[str, Any]) -> np.ndarray:
+    """This rank's additive parts, in the order `measures` unpacks them."""
+    nf = sums["fluid_rows"]
+    phase, vol = sums["phase"], sums["volume"]
+    grad = sums["grad"]
+    fluid_phase = phase[:nf]
+    parts: list[float] = []
+    for a in (W, N):
+        on = fluid_phase == a
+        parts += [float(np.sum(on)), float(np.sum(sums["pressure"][:nf][on]))]
+        parts += list(np.sum(sums["velocity"][:nf][on], axis=0))
+    parts += [_area(grad, phase, vol, W, N), _area(grad, phase, vol, W, S),
+              _area(grad, phase, vol, N, S)]
+    parts.append(float(np.sum(np.linalg.norm(sums["force_wn"], axis=1))))
+    v = sums["viscous"]
+    parts += list(v[W, N]) + list(v[W, S]) + list(v[N, S])
+    return np.array(parts, dtype=float)
+
+
+def measures(comm: MPI.Comm, sums: dict[str, Any], sample_volume: float, dim: int
+             ) -> dict[str, float]:
+    """Columns for diagnostics.csv (one reduction). Means of a phase without particles are
+    NaN, and so is P_C^sa without an interface."""
+    g = sums_over_ranks(comm, local_vector(sums))
+    out: dict[str, float] = {}
+    k = 0
+    count, p_sum, u_sum = {}, {}, {}
+    for a in ("w", "n"):
+        count[a], p_sum[a] = g[k], g[k + 1]
+        u_sum[a] = g[k + 2:k + 2 + dim]
+        k += 2 + dim
+    total = count["w"] + count["n"]
+    area = dict(zip(("wn", "ws", "ns"), g[k:k + 3], strict=True))
+    k += 3
+    force_wn = g[k]
+    k += 1
+    viscous = {pair: g[k + i * dim:k + (i + 1) * dim] for i, pair in
+               enumerate(("wn", "ws", "ns"))}
+    mean_p = {a: p_sum[a] / count[a] if count[a] else float("nan") for a in count}
+    for a in ("w", "n"):
+        out[f"saturation_{a}"] = count[a] / total
+    out["pc_va"] = mean_p["n"] - mean_p["w"]
+    out["pc_sa"] = force_wn / area["wn"] if area["wn"] > 0 else float("nan")
+    for pair, value in area.items():
+        out[f"area_{pair}"] = value
+        out[f"specific_area_{pair}"] = value / sample_volume
+    for a in ("w", "n"):
+        out[f"pressure_{a}"] = mean_p[a]
+        for i in range(dim):
+            out[f"velocity_{a}_{AXES[i]}"] = (u_sum[a][i] / count[a] if count[a]
+                                              else float("nan"))
+    for pair in ("wn", "ws", "ns"):
+        for i in range(dim):
+            out[f"viscous_{pair}_{AXES[i]}"] = float(viscous[pair][i])
+    for i in range(dim):
+        out[f"viscous_fs_{AXES[i]}"] = float(viscous["ws"][i] + viscous["ns"][i])
+    return out
