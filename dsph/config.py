@@ -61,7 +61,7 @@ def unit_interval(v: Any) -> str | None:
 
 
 BUILDERS = ("poiseuille", "cavity", "periodic_box", "sphere_packing", "fibres", "image",
-            "plane_channel", "droplet")
+            "plane_channel", "droplet", "layered_flow")
 
 CORE_SCHEMA: dict[str, dict[str, Key]] = {
     "case": {

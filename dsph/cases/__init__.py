@@ -12,6 +12,7 @@ from dsph.cases import (
     droplet,
     fibres,
     image,
+    layered_flow,
     periodic_box,
     plane_channel,
     poiseuille,
@@ -28,6 +29,7 @@ BUILDER_CLASSES: dict[str, type[Case]] = {
     "image": image.ImageFlow,
     "plane_channel": plane_channel.PlaneChannelFlow,
     "droplet": droplet.Droplet,
+    "layered_flow": layered_flow.LayeredFlow,
 }
 
 

@@ -1,0 +1,122 @@
+"""Relative permeabilities of co-current layered flow (thesis §4.5, Fig. 4.13): runs
+runs/layered_flow.toml for every viscosity ratio M = mu_n / mu_w and non-wetting saturation
+S_n, and plots k_r,n and k_r,w against the closed forms of Yiotis et al.
+
+    .venv/bin/python tools/layered_flow.py [--ratios 0.01 0.1 10 100]
+        [--saturations 0.1 0.2 ... 0.9] [--resolution 45] [--jobs 2] [--out DIR]
+
+mu_w = 1e-3 Pa s and mu_n = M mu_w (inside the thesis' range 1e-4 ... 1e-1 Pa s). Each point
+is one `dsph run` stopping at steady state in OUT/M<M>_S<S>; a completed point is not run
+again, an interrupted one continues from its checkpoint. Results: OUT/layered_flow.csv,
+OUT/layered_flow.md (errors; the thesis' acceptance band is 0.2 <= S_n <= 0.8) and
+OUT/relative_permeability.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from dsph.cases.layered_flow import yiotis  # noqa: E402
+from dsph.run import completed  # noqa: E402
+
+MU_W = 1e-3
+
+
+def run_point(m: float, s_n: float, n: int, out: Path) -> dict:
+    where = out / f"M{m:g}_S{s_n:g}"
+    if not completed(where):
+        cmd = [str(ROOT / ".venv/bin/dsph"), "run", str(ROOT / "runs/layered_flow.toml"),
+               "--set", f"fluid.viscosity={MU_W!r}",
+               "--set", f"non_wetting.viscosity={m * MU_W!r}",
+               "--set", f"layered_flow.saturation_n={s_n!r}",
+               "--set", f"layered_flow.resolution={n}", "--set", "time.t_end=50.0",
+               "--out", str(where)]
+        if list((where / "checkpoints").glob("ckpt_*.h5")):
+            cmd += ["--restart", str(where / "checkpoints")]
+        where.mkdir(parents=True, exist_ok=True)
+        with open(where / "tool.log", "a") as log:
+            subprocess.run(cmd, check=True, stdout=log, stderr=subprocess.STDOUT,
+                           env={**os.environ, "OMP_NUM_THREADS": "1",
+                                "NUMBA_NUM_THREADS": "1"})
+    v = json.loads((where / "validation.json").read_text())
+    return {"M": m, "S_n_target": s_n, "S_n": v["saturation_n"], "kr_n": v["kr_n"],
+            "kr_n_exact": v["kr_n_exact"], "kr_n_error": v["kr_n_error"], "kr_w": v["kr_w"],
+            "kr_w_exact": v["kr_w_exact"], "kr_w_error": v["kr_w_error"],
+            "profile_rms_error": v["profile_rms_error"], "time": v["time"]}
+
+
+def plot(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 4))
+    s = np.linspace(0.0, 1.0, 200)
+    for k, m in enumerate(sorted({r["M"] for r in rows})):
+        colour = f"C{k}"
+        kn = [yiotis(x, m)[0] for x in s]
+        ax.semilogy(s, kn, "-", color=colour, lw=0.8, label=f"k_r,n closed form, M = {m:g}")
+        pts = [r for r in rows if r["M"] == m]
+        ax.semilogy([r["S_n"] for r in pts], [r["kr_n"] for r in pts], "o", color=colour,
+                    mfc="none")
+    ax.semilogy(s, [yiotis(x, 1.0)[1] for x in s], "k-", lw=0.8, label="k_r,w closed form")
+    ax.semilogy([r["S_n"] for r in rows], [r["kr_w"] for r in rows], "k^", mfc="none",
+                label="SPH (markers)")
+    ax.set_xlabel("S_n")
+    ax.set_ylabel("k_r")
+    ax.set_ylim(1e-3, 1e2)
+    ax.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--ratios", type=float, nargs="+", default=[0.01, 0.1, 10.0, 100.0])
+    ap.add_argument("--saturations", type=float, nargs="+",
+                    default=[0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9])
+    ap.add_argument("--resolution", type=int, default=45)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--out", type=Path, default=ROOT / "out/layered_flow_matrix")
+    args = ap.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    points = [(m, s) for m in args.ratios for s in args.saturations]
+    with ThreadPoolExecutor(args.jobs) as pool:
+        rows = list(pool.map(lambda p: run_point(p[0], p[1], args.resolution, args.out),
+                             points))
+    with open(args.out / "layered_flow.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    lines = ["| M | S_n | k_r,n | exact | error | k_r,w | exact | error |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['M']:g} | {r['S_n']:.3f} | {r['kr_n']:.4g} | {r['kr_n_exact']:.4g}"
+                     f" | {100 * r['kr_n_error']:+.2f} % | {r['kr_w']:.4g} | "
+                     f"{r['kr_w_exact']:.4g} | {100 * r['kr_w_error']:+.2f} % |")
+    band = [r for r in rows if 0.2 - 1e-9 <= r["S_n"] <= 0.8 + 1e-9]
+    if band:
+        worst = max(max(abs(r["kr_n_error"]), abs(r["kr_w_error"])) for r in band)
+        lines.append(f"\nLargest error for 0.2 <= S_n <= 0.8: {100 * worst:.2f} %")
+    (args.out / "layered_flow.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    plot(rows, args.out / "relative_permeability.png")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
