@@ -63,8 +63,8 @@ def derived_numbers(cfg: Config, case: Case) -> dict[str, float]:
                  for rho, mu in fluids]
     c2 = max(c2_phases)
     rho_c2 = max(c * rho for c, (rho, _) in zip(c2_phases, fluids, strict=True))
-    dt_stable = eos.stable_time_step(h, math.sqrt(c2), min(r for r, _ in fluids),
-                                     max(m for _, m in fluids), body, sigma)
+    dt_stable = eos.stable_time_step(h, math.sqrt(c2), *eos.viscous_limit_pair(fluids), body,
+                                     sigma, min_density=min(r for r, _ in fluids))
     dt = cfg["time"]["dt"]
     if dt is not None and dt > dt_stable * (1 + 1e-12):
         raise ConfigError(f"{cfg.source}: [time] dt: {dt:g} s exceeds the stability bound "

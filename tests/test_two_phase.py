@@ -1,0 +1,82 @@
+"""Two-phase flow (§2.4.6, §3.5.3-3.5.4, chapter 4): case keys, and the validation cases at low
+resolution against their closed forms."""
+
+import math
+from pathlib import Path
+
+import pytest
+from mpi4py import MPI
+
+from dsph.cases import make_case
+from dsph.cases.layered_flow import yiotis
+from dsph.config import ConfigError, load, resolve, tomllib
+from dsph.physics import eos
+from dsph.run import RunLimits, run
+
+ROOT = Path(__file__).resolve().parents[1]
+TWO = ["non_wetting.density=1000", "non_wetting.viscosity=1e-3"]
+
+
+def test_contact_angle_sets_sigma_ns_by_young():
+    cfg = load(ROOT / "runs/poiseuille.toml", TWO + ["tension.wn=0.02", "tension.ws=0.001",
+                                                      "tension.contact_angle=30"])
+    assert cfg["tension"]["ns"] == pytest.approx(0.001 + 0.02 * math.cos(math.radians(30)),
+                                                 rel=1e-14)
+    # the resolved case (as written to OUT/case.toml) resolves again to the same tensions
+    again = resolve(tomllib.loads(cfg.to_toml()))
+    assert again["tension"] == cfg["tension"]
+
+
+@pytest.mark.parametrize("sets, message", [
+    (["non_wetting.density=1000"], r"\[non_wetting\] viscosity: a non-wetting phase needs "
+                                   r"both density and viscosity"),
+    (["tension.wn=0.01"], r"\[tension\] wn: interfacial tensions need a second fluid"),
+    (TWO + ["tension.wn=0.01", "tension.contact_angle=120"],
+     r"contact_angle: 120 degrees with ws = 0 N/m needs a negative sigma_ns .* raise ws to "
+     r"at least 0.005"),
+    (TWO + ["tension.wn=0.01", "tension.contact_angle=30", "tension.ns=0.5"],
+     r"give either ns or contact_angle, not both"),
+    (TWO + ["tension.contact_angle=200"], r"must lie in \[0, 180\] degrees"),
+])
+def test_bad_two_phase_keys_are_refused_with_the_fix(sets, message):
+    with pytest.raises(ConfigError, match=message):
+        load(ROOT / "runs/poiseuille.toml", sets)
+
+
+def test_droplet_needs_two_fluids_and_room_in_the_box():
+    raw = tomllib.loads((ROOT / "runs/droplet.toml").read_text())
+    single = {k: v for k, v in raw.items() if k not in ("non_wetting", "tension")}
+    with pytest.raises(ConfigError, match="the droplet builder needs two fluids"):
+        make_case(resolve(single))
+    with pytest.raises(ConfigError, match=r"\[droplet\] box: 1.5 R does not hold the droplet"):
+        make_case(load(ROOT / "runs/droplet.toml", ["droplet.box=1.5"]))
+
+
+def test_capillary_and_viscous_time_step_bounds():
+    # (3.67) capillary term: sqrt(h^3 min rho / (32 pi sigma))
+    dt = eos.stable_time_step(1e-3, 1e-9, 1.0, 1e-12, 0.0, tension=0.5, min_density=2.0)
+    assert dt == pytest.approx(math.sqrt(1e-9 * 2.0 / (32 * math.pi * 0.5)), rel=1e-14)
+    # viscous: the light, low-viscosity phase of the oscillating droplet diffuses fastest
+    # (mu_w / rho_w = 0.1 m^2/s against mu_n / rho_n = 0.01), its cross-phase harmonic mean
+    # 2 mu_w mu_n / (mu_w + mu_n) / rho_w = 0.198 more so
+    rho, mu = eos.viscous_limit_pair([(0.001, 1e-4), (1.0, 1e-2)])
+    assert mu / rho == pytest.approx(2 * 1e-4 * 1e-2 / (1e-4 + 1e-2) / 0.001, rel=1e-14)
+    # single phase: exactly (3.67)
+    assert eos.viscous_limit_pair([(1000.0, 1e-3)]) == (1000.0, 1e-3)
+
+
+# measured at 2L/dx = 20: M = 10: k_r,n -0.25 %, k_r,w +1.4 %; M = 0.1: k_r,n -9.2 % (the low-
+# viscosity core is under-resolved: its parabola is narrowed by ~0.2 dx at the diffuse
+# interface). The thesis: within 7 % at 2L/dx = 45 for 0.2 <= S_n <= 0.8 (tools/layered_flow.py)
+@pytest.mark.parametrize("mu_n, tol_n, tol_w", [(1e-2, 0.03, 0.03), (1e-4, 0.12, 0.03)])
+def test_layered_flow_relative_permeabilities_match_yiotis(tmp_path, mu_n, tol_n, tol_w):
+    cfg = load(ROOT / "runs/layered_flow.toml", [f"non_wetting.viscosity={mu_n}",
+                                                  "layered_flow.resolution=20"])
+    summary = run(MPI.COMM_SELF, cfg, tmp_path, RunLimits(20.0, None))
+    assert summary["stopped_by"] == "steady"
+    s_n = summary["saturation_n"]
+    assert s_n == pytest.approx(0.5)
+    kn, kw = yiotis(s_n, mu_n / 1e-3)
+    assert summary["kr_n"] == pytest.approx(kn, rel=tol_n)
+    assert summary["kr_w"] == pytest.approx(kw, rel=tol_w)
+    assert summary["profile_rms_error"] < 0.02
