@@ -1,0 +1,89 @@
+"""Two-phase flow on two ranks: interfaces crossing the slab faces give the same particles,
+bit for bit, and the same two-phase measures as one rank."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from dsph.analysis import two_phase
+from dsph.config import load
+from dsph.particles import FLUID
+from dsph.run import setup
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def state(sim):
+    P = sim.particles
+    return P.id.copy(), P.x.copy(), P.u.copy()
+
+
+def gathered(comm, sim):
+    parts = comm.gather(state(sim), root=0)
+    if comm.Get_rank() != 0:
+        return None
+    ids = np.concatenate([p[0] for p in parts])
+    o = np.argsort(ids)
+    return ids[o], np.concatenate([p[1] for p in parts])[o], np.concatenate(
+        [p[2] for p in parts])[o]
+
+
+def measures(sim, case, cfg):
+    return two_phase.measures(sim.comm, sim.phase_sums(cfg["tension"]["wn"]),
+                              case.sample_volume(sim), sim.num.dim)
+
+
+CASES = {
+    # the droplet is cut by the slab face x = 0 through its centre
+    "droplet": ("droplet.toml", ["droplet.resolution=8"], 200),
+    # slabs across the gap: each rank holds a plate, a film, an interface; sigma_ws puts
+    # interfacial stress on the wall ghosts, which travels with the halos too
+    "layered": ("layered_flow.toml", ["layered_flow.resolution=16", "tension.wn=0.01",
+                                      "tension.ws=0.004"], 300),
+}
+
+
+@pytest.mark.mpi(min_size=2)
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_two_phase_two_ranks_match_one(name):
+    comm = MPI.COMM_WORLD
+    path, sets, steps = CASES[name]
+    cfg = load(ROOT / "runs" / path, sets)
+    case, sim = setup(comm, cfg)
+    P = sim.particles
+    fluid_phases = set(P.phase[P.kind == FLUID].tolist())
+    assert comm.allreduce(len(fluid_phases), op=MPI.MIN) == 2  # both phases on each rank
+    for _ in range(steps):
+        sim.advance()
+    many = gathered(comm, sim)
+    many_m = measures(sim, case, cfg)
+    if comm.Get_rank() == 0:
+        one_case, single = setup(MPI.COMM_SELF, cfg)
+        for _ in range(steps):
+            single.advance()
+        ids1, x1, u1 = state(single)
+        o = np.argsort(ids1)
+        assert np.array_equal(ids1[o], many[0])
+        assert np.array_equal(x1[o], many[1])
+        assert np.array_equal(u1[o], many[2])
+        assert np.abs(u1).max() > 0  # something moved
+        one_m = measures(single, one_case, cfg)
+        # sums that cancel (mean velocities, balanced forces) are compared at the scale of
+        # their family: the same summands in another order differ by round-off of that scale
+        family = {k: k.rsplit("_", 1)[0] if k[-2:] in ("_x", "_y", "_z") else k for k in one_m}
+        scale = {}
+        for key, value in one_m.items():
+            scale[family[key]] = max(scale.get(family[key], 0.0), abs(value))
+        umax = float(np.abs(u1).max())
+        scale["velocity_w"] = scale["velocity_n"] = umax
+        mu = max(cfg["fluid"]["viscosity"], cfg["non_wetting"]["viscosity"])
+        for pair in ("wn", "ws", "ns", "fs"):  # viscous force per unit length ~ mu u
+            scale[f"viscous_{pair}"] = max(scale[f"viscous_{pair}"], mu * umax)
+        for key, value in one_m.items():
+            if np.isnan(value):
+                assert np.isnan(many_m[key]), key
+                continue
+            assert many_m[key] == pytest.approx(value, rel=1e-10,
+                                                abs=1e-10 * scale[family[key]]), key
