@@ -93,6 +93,15 @@ def test_circle_has_area_2_pi_r_and_surface_averaged_pressure_sigma_over_r(kerne
     assert area / (2 * np.pi * radius) == pytest.approx(1.0, abs=0.005)
     p_sa = np.linalg.norm(force, axis=1).sum() / area
     assert p_sa / (SIGMA / radius) == pytest.approx(1.0, abs=tolerance)
+    # the normal component F . n (n = grad C / |grad C|) integrates sigma kappa as well; on
+    # the staircase of a lattice disc the force leans off the normal (measured: -3 %, Wendland)
+    ph = phase[lat.inner]
+    rows = np.searchsorted(lat.mid, lat.inner)  # inner rows within mid
+    g = np.where((ph == W_PHASE)[:, None], grad[rows, N_PHASE], grad[rows, W_PHASE])
+    norm = np.linalg.norm(g, axis=1)
+    has = norm > 0
+    p_normal = np.sum(np.sum(force[has] * g[has], axis=1) / norm[has]) / area
+    assert p_normal / (SIGMA / radius) == pytest.approx(1.0, abs=2 * tolerance)
     # the force pulls towards the centre of curvature, and sums to zero
     r = np.hypot(*lat.x[lat.inner].T)
     off_centre = r > 0

@@ -3,7 +3,11 @@
 - saturations S_a = N_a / (N_w + N_n) (particle counts, as §4.5);
 - phase means <f>^a = arithmetic mean over the particles of phase a (4.5): pressure, velocity;
 - capillary pressure from volume averages P_C^va = <p>^n - <p>^w (4.6), and from the
-  interfacial average P_C^sa = Σ_i |F~_i^{S,wn}| / A_wn (§4.4);
+  interfacial average P_C^sa = (1/A_wn) ∫ σ κ da = (1/A_wn) ∫ f^wn · n^wn dv, discretised as
+  Σ_i F~_i^{S,wn} · n_i^wn / A_wn (`pc_sa`). §4.4 writes Σ_i |F~_i^{S,wn}| / A_wn
+  (`pc_sa_magnitude`): the same integral where the force is normal to the interface, but the
+  magnitude also counts the tangential and the noise parts of the force, so it lies above
+  sigma kappa once the particles are disordered (+10 % in the relaxed droplet at R/dx = 16);
 - interfacial areas A_ab = Σ_i delta_i^ab / n_i (4.7) for wn, ws, ns, and specific areas
   a_ab = A_ab / V (V: the sample volume);
 - viscous interaction forces (§6.2.3): F^V_wn on the wetting phase from the non-wetting one,
@@ -43,7 +47,14 @@ def local_vector(sums: dict[str, Any]) -> np.ndarray:
         parts += list(np.sum(sums["velocity"][:nf][on], axis=0))
     parts += [_area(grad, phase, vol, W, N), _area(grad, phase, vol, W, S),
               _area(grad, phase, vol, N, S)]
-    parts.append(float(np.sum(np.linalg.norm(sums["force_wn"], axis=1))))
+    force = sums["force_wn"]
+    parts.append(float(np.sum(np.linalg.norm(force, axis=1))))
+    # the normal component F . n^wn, n^wn = grad C^wn / |grad C^wn| (pointing from w to n)
+    g = np.where((fluid_phase == W)[:, None], grad[:nf, N], np.where(
+        (fluid_phase == N)[:, None], grad[:nf, W], 0.0))
+    norm = np.linalg.norm(g, axis=1)
+    has = norm > 0
+    parts.append(float(np.sum(np.sum(force[has] * g[has], axis=1) / norm[has])))
     v = sums["viscous"]
     parts += list(v[W, N]) + list(v[W, S]) + list(v[N, S])
     return np.array(parts, dtype=float)
@@ -64,15 +75,17 @@ def measures(comm: MPI.Comm, sums: dict[str, Any], sample_volume: float, dim: in
     total = count["w"] + count["n"]
     area = dict(zip(("wn", "ws", "ns"), g[k:k + 3], strict=True))
     k += 3
-    force_wn = g[k]
-    k += 1
+    force_wn, force_wn_normal = g[k], g[k + 1]
+    k += 2
     viscous = {pair: g[k + i * dim:k + (i + 1) * dim] for i, pair in
                enumerate(("wn", "ws", "ns"))}
     mean_p = {a: p_sum[a] / count[a] if count[a] else float("nan") for a in count}
     for a in ("w", "n"):
         out[f"saturation_{a}"] = count[a] / total
     out["pc_va"] = mean_p["n"] - mean_p["w"]
-    out["pc_sa"] = force_wn / area["wn"] if area["wn"] > 0 else float("nan")
+    interface = area["wn"] > 0
+    out["pc_sa"] = force_wn_normal / area["wn"] if interface else float("nan")
+    out["pc_sa_magnitude"] = force_wn / area["wn"] if interface else float("nan")
     for pair, value in area.items():
         out[f"area_{pair}"] = value
         out[f"specific_area_{pair}"] = value / sample_volume
