@@ -61,7 +61,7 @@ def unit_interval(v: Any) -> str | None:
 
 
 BUILDERS = ("poiseuille", "cavity", "periodic_box", "sphere_packing", "fibres", "image",
-            "plane_channel", "droplet", "layered_flow")
+            "plane_channel", "droplet", "layered_flow", "capillary_rise")
 
 CORE_SCHEMA: dict[str, dict[str, Key]] = {
     "case": {

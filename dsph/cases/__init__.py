@@ -8,6 +8,7 @@ validation output.
 from __future__ import annotations
 
 from dsph.cases import (
+    capillary_rise,
     cavity,
     droplet,
     fibres,
@@ -30,6 +31,7 @@ BUILDER_CLASSES: dict[str, type[Case]] = {
     "plane_channel": plane_channel.PlaneChannelFlow,
     "droplet": droplet.Droplet,
     "layered_flow": layered_flow.LayeredFlow,
+    "capillary_rise": capillary_rise.CapillaryRise,
 }
 
 

@@ -1,0 +1,110 @@
+"""Capillary pressure of the relaxed droplet against resolution (thesis §4.4, Fig. 4.9) and the
+spurious currents left at equilibrium: runs runs/droplet.toml for each kernel and R/dx.
+
+    .venv/bin/python tools/droplet_study.py [--resolutions 8 16 32] [--kernels wendland_c4
+        quintic] [--dim 2] [--t-end 0.3] [--jobs 2] [--out DIR] [--set KEY=VALUE ...]
+
+Each point is one `dsph run` in OUT/<kernel>_<R/dx>; completed points are not run again.
+Results: OUT/droplet_study.csv, .md and OUT/droplet_study.png (|P_C / P_C^eq - 1| and the
+kinetic energy at the end against R/dx).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from dsph.run import completed  # noqa: E402
+
+
+def run_point(kernel: str, n: int, args) -> dict:
+    where = args.out / f"{kernel}_{n}"
+    if not completed(where):
+        cmd = [str(ROOT / ".venv/bin/dsph"), "run", str(ROOT / "runs/droplet.toml"),
+               "--set", f"sph.kernel={kernel}", "--set", f"droplet.resolution={n}",
+               "--set", f"case.dim={args.dim}", "--set", f"time.t_end={args.t_end!r}",
+               "--out", str(where)]
+        for item in args.set:
+            cmd += ["--set", item]
+        if list((where / "checkpoints").glob("ckpt_*.h5")):
+            cmd += ["--restart", str(where / "checkpoints")]
+        where.mkdir(parents=True, exist_ok=True)
+        with open(where / "tool.log", "a") as log:
+            subprocess.run(cmd, check=True, stdout=log, stderr=subprocess.STDOUT,
+                           env={**os.environ, "OMP_NUM_THREADS": "1",
+                                "NUMBA_NUM_THREADS": "1"})
+    v = json.loads((where / "validation.json").read_text())
+    return {"kernel": kernel, "resolution": n, "dim": args.dim, "pc_exact": v["pc_exact"],
+            "pc_va_error": v["pc_va_error"], "pc_sa_error": v["pc_sa_error"],
+            "kinetic_energy": v["kinetic_energy"], "max_speed": v["max_speed"],
+            "capillary_number_spurious": v["capillary_number_spurious"], "time": v["time"]}
+
+
+def plot(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(8, 3.4))
+    for k, kernel in enumerate(sorted({r["kernel"] for r in rows})):
+        pts = sorted((r for r in rows if r["kernel"] == kernel), key=lambda r: r["resolution"])
+        n = [r["resolution"] for r in pts]
+        a.loglog(n, [abs(r["pc_va_error"]) for r in pts], "o-", color=f"C{k}",
+                 label=f"P_C^va, {kernel}")
+        a.loglog(n, [abs(r["pc_sa_error"]) for r in pts], "s--", color=f"C{k}",
+                 label=f"P_C^sa, {kernel}")
+        b.loglog(n, [r["capillary_number_spurious"] for r in pts], "o-", color=f"C{k}",
+                 label=kernel)
+    a.set_xlabel("R / dx")
+    a.set_ylabel("|P_C / P_C^eq - 1|")
+    a.legend(fontsize=7)
+    b.set_xlabel("R / dx")
+    b.set_ylabel("mu max|u| / sigma at the end")
+    b.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--resolutions", type=int, nargs="+", default=[8, 16, 32])
+    ap.add_argument("--kernels", nargs="+", default=["wendland_c4", "quintic"])
+    ap.add_argument("--dim", type=int, default=2)
+    ap.add_argument("--t-end", type=float, default=0.3)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--out", type=Path, default=ROOT / "out/droplet_study")
+    args = ap.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    points = [(k, n) for k in args.kernels for n in args.resolutions]
+    with ThreadPoolExecutor(args.jobs) as pool:
+        rows = list(pool.map(lambda p: run_point(p[0], p[1], args), points))
+    with open(args.out / "droplet_study.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    lines = ["| kernel | R/dx | P_C^va error | P_C^sa error | kinetic energy | Ca spurious |",
+             "|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['kernel']} | {r['resolution']} | {100 * r['pc_va_error']:+.2f} % | "
+                     f"{100 * r['pc_sa_error']:+.2f} % | {r['kinetic_energy']:.3g} | "
+                     f"{r['capillary_number_spurious']:.3g} |")
+    (args.out / "droplet_study.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    plot(rows, args.out / "droplet_study.png")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
