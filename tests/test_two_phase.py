@@ -1,6 +1,7 @@
 """Two-phase flow (§2.4.6, §3.5.3-3.5.4, chapter 4): case keys, and the validation cases at low
 resolution against their closed forms."""
 
+import csv
 import math
 from pathlib import Path
 
@@ -65,18 +66,39 @@ def test_capillary_and_viscous_time_step_bounds():
     assert eos.viscous_limit_pair([(1000.0, 1e-3)]) == (1000.0, 1e-3)
 
 
-# measured at 2L/dx = 20: M = 10: k_r,n -0.25 %, k_r,w +1.4 %; M = 0.1: k_r,n -9.2 % (the low-
-# viscosity core is under-resolved: its parabola is narrowed by ~0.2 dx at the diffuse
-# interface). The thesis: within 7 % at 2L/dx = 45 for 0.2 <= S_n <= 0.8 (tools/layered_flow.py)
-@pytest.mark.parametrize("mu_n, tol_n, tol_w", [(1e-2, 0.03, 0.03), (1e-4, 0.12, 0.03)])
-def test_layered_flow_relative_permeabilities_match_yiotis(tmp_path, mu_n, tol_n, tol_w):
-    cfg = load(ROOT / "runs/layered_flow.toml", [f"non_wetting.viscosity={mu_n}",
+# measured at 2L/dx = 20: M = 10 (mu 1e-3 / 1e-2 Pa s): k_r,n -0.25 %, k_r,w +1.4 %; M = 0.1
+# (1e-2 / 1e-3): +1.5 %, +1.9 %. The thesis: within 7 % at 2L/dx = 45 for 0.2 <= S_n <= 0.8.
+@pytest.mark.parametrize("mu_w, mu_n", [(1e-3, 1e-2), (1e-2, 1e-3)])
+def test_layered_flow_relative_permeabilities_match_yiotis(tmp_path, mu_w, mu_n):
+    cfg = load(ROOT / "runs/layered_flow.toml", [f"fluid.viscosity={mu_w}",
+                                                  f"non_wetting.viscosity={mu_n}",
                                                   "layered_flow.resolution=20"])
     summary = run(MPI.COMM_SELF, cfg, tmp_path, RunLimits(20.0, None))
     assert summary["stopped_by"] == "steady"
     s_n = summary["saturation_n"]
     assert s_n == pytest.approx(0.5)
-    kn, kw = yiotis(s_n, mu_n / 1e-3)
-    assert summary["kr_n"] == pytest.approx(kn, rel=tol_n)
-    assert summary["kr_w"] == pytest.approx(kw, rel=tol_w)
+    kn, kw = yiotis(s_n, mu_n / mu_w)
+    assert summary["kr_n"] == pytest.approx(kn, rel=0.03)
+    assert summary["kr_w"] == pytest.approx(kw, rel=0.03)
     assert summary["profile_rms_error"] < 0.02
+
+
+def test_square_droplet_relaxes_to_the_young_laplace_pressure(tmp_path):
+    """§4.4 at R/dx = 8 (Wendland): the square relaxes to the disc of its volume; measured at
+    t = 0.3 s: P_C^sa -2.7 %, P_C^va -10 % (the thesis' Fig. 4.9: P_C^va errors of this size
+    at low resolution, falling linearly with R/dx), spurious mu max|u| / sigma 3e-5."""
+    cfg = load(ROOT / "runs/droplet.toml", ["droplet.resolution=8"])
+    summary = run(MPI.COMM_SELF, cfg, tmp_path, RunLimits(0.2, None))
+    assert summary["pc_exact"] == pytest.approx(0.01 / summary["radius"], rel=1e-12)
+    assert abs(summary["pc_sa_error"]) < 0.04
+    assert abs(summary["pc_va_error"]) < 0.12
+    rows = list(csv.DictReader(open(tmp_path / "diagnostics.csv")))
+    last = rows[-1]
+    assert float(last["area_wn"]) == pytest.approx(2 * math.pi * summary["radius"], rel=0.02)
+    box = 4 * cfg["droplet"]["radius"]  # [droplet] box = 4 R
+    assert float(last["saturation_n"]) == pytest.approx(
+        math.pi * summary["radius"] ** 2 / box**2, rel=1e-12)
+    # the square's corners set the fluid moving; at equilibrium only spurious currents remain
+    peak = max(float(r["kinetic_energy"]) for r in rows)
+    assert float(last["kinetic_energy"]) < 0.01 * peak
+    assert summary["capillary_number_spurious"] < 1e-3

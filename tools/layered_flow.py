@@ -5,7 +5,10 @@ S_n, and plots k_r,n and k_r,w against the closed forms of Yiotis et al.
     .venv/bin/python tools/layered_flow.py [--ratios 0.01 0.1 10 100]
         [--saturations 0.1 0.2 ... 0.9] [--resolution 45] [--jobs 2] [--out DIR]
 
-mu_w = 1e-3 Pa s and mu_n = M mu_w (inside the thesis' range 1e-4 ... 1e-1 Pa s). Each point
+The smaller of the two viscosities is 1e-3 Pa s and the larger M or 1/M times that (inside the
+thesis' range 1e-4 ... 1e-1 Pa s): Re_max = rho U_ref 2L / min mu stays below 10. With
+1e-4 Pa s for the low-viscosity phase instead, Re_max is ~800 and the fast layer's particles
+disorder (measured, M = 0.1, 2L/dx = 45: k_r,n -28 %, profile error 18 % of the peak). Each point
 is one `dsph run` stopping at steady state in OUT/M<M>_S<S>; a completed point is not run
 again, an interrupted one continues from its checkpoint. Results: OUT/layered_flow.csv,
 OUT/layered_flow.md (errors; the thesis' acceptance band is 0.2 <= S_n <= 0.8) and
@@ -31,15 +34,22 @@ sys.path.insert(0, str(ROOT))
 from dsph.cases.layered_flow import yiotis  # noqa: E402
 from dsph.run import completed  # noqa: E402
 
-MU_W = 1e-3
+MU_MIN = 1e-3
+
+
+def viscosities(m: float) -> tuple[float, float]:
+    """(mu_w, mu_n) with ratio m = mu_n / mu_w and the smaller one MU_MIN."""
+    mu_w = MU_MIN * max(1.0, 1.0 / m)
+    return mu_w, m * mu_w
 
 
 def run_point(m: float, s_n: float, n: int, out: Path) -> dict:
     where = out / f"M{m:g}_S{s_n:g}"
     if not completed(where):
+        mu_w, mu_n = viscosities(m)
         cmd = [str(ROOT / ".venv/bin/dsph"), "run", str(ROOT / "runs/layered_flow.toml"),
-               "--set", f"fluid.viscosity={MU_W!r}",
-               "--set", f"non_wetting.viscosity={m * MU_W!r}",
+               "--set", f"fluid.viscosity={mu_w!r}",
+               "--set", f"non_wetting.viscosity={mu_n!r}",
                "--set", f"layered_flow.saturation_n={s_n!r}",
                "--set", f"layered_flow.resolution={n}", "--set", "time.t_end=50.0",
                "--out", str(where)]
