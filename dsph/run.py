@@ -505,6 +505,8 @@ def run(comm: MPI.Comm, cfg: Config, outdir: Path, limits: RunLimits,
              f", continuing from {ckpt.path} (step {sim.step})" if ckpt else
              f", starting from the particles of {initial.checkpoint.path} (velocities x "
              f"{initial.velocity_scale:.4g})" if initial else "")
+    if sim.rank == 0:
+        _warn_tensile(cfg, sim.num)
     out = Output(outdir, sim, case, cfg)
     if ckpt is not None:
         out.restore(ckpt.state["output"])
@@ -531,6 +533,21 @@ def run(comm: MPI.Comm, cfg: Config, outdir: Path, limits: RunLimits,
                  stopped_by["wall_seconds"], json.dumps(
                      {k: v for k, v in summary.items() if isinstance(v, (int, float))}))
     return summary
+
+
+def _warn_tensile(cfg: Config, num: Numerics) -> None:
+    """The interfacial stress (3.61) is a tension of about sigma / (k h) along an interface;
+    a background pressure p_0 below a few times that lets it pull the particles there into
+    clumps (tensile instability), which drives spurious currents (measured, droplet R/dx = 16:
+    p_0 = 2.1 sigma / (k h) gave max|u| ~ 0.02 m/s, 10.5 sigma / (k h) 7e-4 m/s)."""
+    if num.tension is None:
+        return
+    stress = float(num.tension.max()) / num.cutoff
+    if num.p0 < 4.0 * stress:
+        need = 4.0 * stress / (num.p0 / cfg["sph"]["background_pressure"])
+        log.warning("[sph] background_pressure: p_0 = %.3g Pa is below 4 sigma / (k h) = %.3g "
+                    "Pa; interfaces may clump and drive spurious currents. Use "
+                    "background_pressure >= %.2g", num.p0, 4.0 * stress, need)
 
 
 def _time_loop(sim: Simulation, case: Case, out: Output, checkpoints: Checkpointing,

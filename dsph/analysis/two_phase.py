@@ -3,11 +3,11 @@
 - saturations S_a = N_a / (N_w + N_n) (particle counts, as §4.5);
 - phase means <f>^a = arithmetic mean over the particles of phase a (4.5): pressure, velocity;
 - capillary pressure from volume averages P_C^va = <p>^n - <p>^w (4.6), and from the
-  interfacial average P_C^sa = (1/A_wn) ∫ σ κ da = (1/A_wn) ∫ f^wn · n^wn dv, discretised as
-  Σ_i F~_i^{S,wn} · n_i^wn / A_wn (`pc_sa`). §4.4 writes Σ_i |F~_i^{S,wn}| / A_wn
-  (`pc_sa_magnitude`): the same integral where the force is normal to the interface, but the
-  magnitude also counts the tangential and the noise parts of the force, so it lies above
-  sigma kappa once the particles are disordered (+10 % in the relaxed droplet at R/dx = 16);
+  interfacial average P_C^sa = (1/A_wn) ∫ σ κ da ≈ Σ_i |F~_i^{S,wn}| / A_wn (§4.4, `pc_sa`);
+  `pc_sa_normal` integrates the normal component F~_i^{S,wn} · n_i^wn instead, which is blind
+  to tangential noise in the force but reads low where the force leans off the normal on a
+  lattice-like interface (-3 % on a lattice disc, +0.7 / -2.6 % for the two in the relaxed
+  droplet at R/dx = 16);
 - interfacial areas A_ab = Σ_i delta_i^ab / n_i (4.7) for wn, ws, ns, and specific areas
   a_ab = A_ab / V (V: the sample volume);
 - viscous interaction forces (§6.2.3): F^V_wn on the wetting phase from the non-wetting one,
@@ -84,8 +84,8 @@ def measures(comm: MPI.Comm, sums: dict[str, Any], sample_volume: float, dim: in
         out[f"saturation_{a}"] = count[a] / total
     out["pc_va"] = mean_p["n"] - mean_p["w"]
     interface = area["wn"] > 0
-    out["pc_sa"] = force_wn_normal / area["wn"] if interface else float("nan")
-    out["pc_sa_magnitude"] = force_wn / area["wn"] if interface else float("nan")
+    out["pc_sa"] = force_wn / area["wn"] if interface else float("nan")
+    out["pc_sa_normal"] = force_wn_normal / area["wn"] if interface else float("nan")
     for pair, value in area.items():
         out[f"area_{pair}"] = value
         out[f"specific_area_{pair}"] = value / sample_volume
