@@ -12,10 +12,7 @@ kinetic energy at the end against R/dx).
 from __future__ import annotations
 
 import argparse
-import csv
 import json
-import os
-import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -23,25 +20,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from dsph.run import completed  # noqa: E402
+import points  # noqa: E402
 
 
 def run_point(kernel: str, n: int, args) -> dict:
-    where = args.out / f"{kernel}_{n}"
-    if not completed(where):
-        cmd = [str(ROOT / ".venv/bin/dsph"), "run", str(ROOT / "runs/droplet.toml"),
-               "--set", f"sph.kernel={kernel}", "--set", f"droplet.resolution={n}",
-               "--set", f"case.dim={args.dim}", "--set", f"time.t_end={args.t_end!r}",
-               "--out", str(where)]
-        for item in args.set:
-            cmd += ["--set", item]
-        if list((where / "checkpoints").glob("ckpt_*.h5")):
-            cmd += ["--restart", str(where / "checkpoints")]
-        where.mkdir(parents=True, exist_ok=True)
-        with open(where / "tool.log", "a") as log:
-            subprocess.run(cmd, check=True, stdout=log, stderr=subprocess.STDOUT,
-                           env={**os.environ, "OMP_NUM_THREADS": "1",
-                                "NUMBA_NUM_THREADS": "1"})
+    where = points.run_point(ROOT / "runs/droplet.toml", [
+        f"sph.kernel={kernel}", f"droplet.resolution={n}", f"case.dim={args.dim}",
+        f"time.t_end={args.t_end!r}", *args.set], args.out / f"{kernel}_{n}")
     v = json.loads((where / "validation.json").read_text())
     return {"kernel": kernel, "resolution": n, "dim": args.dim, "pc_exact": v["pc_exact"],
             "pc_va_error": v["pc_va_error"], "pc_sa_error": v["pc_sa_error"],
@@ -87,13 +72,10 @@ def main() -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "out/droplet_study")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    points = [(k, n) for k in args.kernels for n in args.resolutions]
+    study = [(k, n) for k in args.kernels for n in args.resolutions]
     with ThreadPoolExecutor(args.jobs) as pool:
-        rows = list(pool.map(lambda p: run_point(p[0], p[1], args), points))
-    with open(args.out / "droplet_study.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+        rows = list(pool.map(lambda p: run_point(p[0], p[1], args), study))
+    points.write_csv(rows, args.out / "droplet_study.csv")
     lines = ["| kernel | R/dx | P_C^va error | P_C^sa error | kinetic energy | Ca spurious |",
              "|---|---|---|---|---|---|"]
     for r in rows:

@@ -18,10 +18,7 @@ OUT/relative_permeability.png.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
-import os
-import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -31,8 +28,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+import points  # noqa: E402
+
 from dsph.cases.layered_flow import yiotis  # noqa: E402
-from dsph.run import completed  # noqa: E402
 
 MU_MIN = 1e-3
 
@@ -44,22 +42,11 @@ def viscosities(m: float) -> tuple[float, float]:
 
 
 def run_point(m: float, s_n: float, n: int, out: Path) -> dict:
-    where = out / f"M{m:g}_S{s_n:g}"
-    if not completed(where):
-        mu_w, mu_n = viscosities(m)
-        cmd = [str(ROOT / ".venv/bin/dsph"), "run", str(ROOT / "runs/layered_flow.toml"),
-               "--set", f"fluid.viscosity={mu_w!r}",
-               "--set", f"non_wetting.viscosity={mu_n!r}",
-               "--set", f"layered_flow.saturation_n={s_n!r}",
-               "--set", f"layered_flow.resolution={n}", "--set", "time.t_end=50.0",
-               "--out", str(where)]
-        if list((where / "checkpoints").glob("ckpt_*.h5")):
-            cmd += ["--restart", str(where / "checkpoints")]
-        where.mkdir(parents=True, exist_ok=True)
-        with open(where / "tool.log", "a") as log:
-            subprocess.run(cmd, check=True, stdout=log, stderr=subprocess.STDOUT,
-                           env={**os.environ, "OMP_NUM_THREADS": "1",
-                                "NUMBA_NUM_THREADS": "1"})
+    mu_w, mu_n = viscosities(m)
+    where = points.run_point(ROOT / "runs/layered_flow.toml", [
+        f"fluid.viscosity={mu_w!r}", f"non_wetting.viscosity={mu_n!r}",
+        f"layered_flow.saturation_n={s_n!r}", f"layered_flow.resolution={n}",
+        "time.t_end=50.0"], out / f"M{m:g}_S{s_n:g}")
     v = json.loads((where / "validation.json").read_text())
     return {"M": m, "S_n_target": s_n, "S_n": v["saturation_n"], "kr_n": v["kr_n"],
             "kr_n_exact": v["kr_n_exact"], "kr_n_error": v["kr_n_error"], "kr_w": v["kr_w"],
@@ -104,14 +91,11 @@ def main() -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "out/layered_flow_matrix")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    points = [(m, s) for m in args.ratios for s in args.saturations]
+    matrix = [(m, s) for m in args.ratios for s in args.saturations]
     with ThreadPoolExecutor(args.jobs) as pool:
         rows = list(pool.map(lambda p: run_point(p[0], p[1], args.resolution, args.out),
-                             points))
-    with open(args.out / "layered_flow.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+                             matrix))
+    points.write_csv(rows, args.out / "layered_flow.csv")
     lines = ["| M | S_n | k_r,n | exact | error | k_r,w | exact | error |",
              "|---|---|---|---|---|---|---|---|"]
     for r in rows:

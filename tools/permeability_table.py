@@ -19,10 +19,7 @@ interpolated between their c = 0.343 and 0.45).
 from __future__ import annotations
 
 import argparse
-import csv
 import json
-import os
-import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -30,25 +27,18 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+import points  # noqa: E402
+
 from dsph.analysis.references import sc_spheres_k_over_d2  # noqa: E402
 from dsph.geometry.sphere_packing import porosity_range  # noqa: E402
-from dsph.run import completed  # noqa: E402
 
 
 def run_point(lattice: str, phi: float, n: int, out: Path) -> dict:
-    where = out / f"{lattice}_{phi:g}_{n}"
+    name = f"{lattice}_{phi:g}_{n}"
+    where = points.run_point(ROOT / "runs/sphere_packing.toml", [
+        f"sphere_packing.lattice={lattice}", f"sphere_packing.porosity={phi}",
+        f"sphere_packing.resolution={n}"], out / name, log=out / f"{name}.log")
     result = where / "validation.json"
-    if not completed(where):
-        cmd = [str(ROOT / ".venv/bin/dsph"), "run", str(ROOT / "runs/sphere_packing.toml"),
-               "--set", f"sphere_packing.lattice={lattice}",
-               "--set", f"sphere_packing.porosity={phi}",
-               "--set", f"sphere_packing.resolution={n}", "--out", str(where)]
-        if list((where / "checkpoints").glob("ckpt_*.h5")):
-            cmd += ["--restart", str(where / "checkpoints")]
-        with open(out / f"{lattice}_{phi:g}_{n}.log", "a") as log:
-            subprocess.run(cmd, check=True, stdout=log, stderr=subprocess.STDOUT,
-                           env={**os.environ, "OMP_NUM_THREADS": "1",
-                                "NUMBA_NUM_THREADS": "1"})
     v = json.loads(result.read_text())
     summary = json.loads((where / "summary.json").read_text())
     zh = sc_spheres_k_over_d2(phi) if lattice == "sc" else None
@@ -70,14 +60,11 @@ def main() -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "out/permeability_table")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    points = [(lat, phi, n) for n in args.resolution for lat in args.lattices
-              for phi in args.porosities if porosity_range(lat)[0] < phi < 1.0]
+    table = [(lat, phi, n) for n in args.resolution for lat in args.lattices
+             for phi in args.porosities if porosity_range(lat)[0] < phi < 1.0]
     with ThreadPoolExecutor(args.jobs) as pool:
-        rows = list(pool.map(lambda p: run_point(*p, args.out), points))
-    with open(args.out / "permeability_table.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+        rows = list(pool.map(lambda p: run_point(*p, args.out), table))
+    points.write_csv(rows, args.out / "permeability_table.csv")
     lines = ["| lattice | phi | L/dx | phi (particles) | k/D^2 SPH | Carman-Kozeny | "
              "Zick & Homsy | SPH / Z&H - 1 | Re | Ma |", "|" + "---|" * 10]
     for r in rows:

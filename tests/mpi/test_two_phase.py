@@ -11,23 +11,9 @@ from dsph.analysis import two_phase
 from dsph.config import load
 from dsph.particles import FLUID
 from dsph.run import setup
+from tests.mpi.test_parallel import gathered, state
 
 ROOT = Path(__file__).resolve().parents[2]
-
-
-def state(sim):
-    P = sim.particles
-    return P.id.copy(), P.x.copy(), P.u.copy()
-
-
-def gathered(comm, sim):
-    parts = comm.gather(state(sim), root=0)
-    if comm.Get_rank() != 0:
-        return None
-    ids = np.concatenate([p[0] for p in parts])
-    o = np.argsort(ids)
-    return ids[o], np.concatenate([p[1] for p in parts])[o], np.concatenate(
-        [p[2] for p in parts])[o]
 
 
 def measures(sim, case, cfg):
