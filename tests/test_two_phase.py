@@ -5,6 +5,7 @@ import csv
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 from mpi4py import MPI
 
@@ -103,3 +104,43 @@ def test_square_droplet_relaxes_to_the_young_laplace_pressure(tmp_path):
     peak = max(float(r["kinetic_energy"]) for r in rows)
     assert float(last["kinetic_energy"]) < 0.01 * peak
     assert summary["capillary_number_spurious"] < 1e-3
+
+
+def test_capillary_rise_geometry_and_reference_height():
+    cfg = load(ROOT / "runs/capillary_rise.toml", ["capillary_rise.resolution=8"])
+    case = make_case(cfg)
+    init = case.build(0, (-1.0, 1.0), 0)
+    lo, hi = case.gap_x()
+    assert hi - lo == pytest.approx(cfg["capillary_rise"]["gap"], rel=1e-12)
+    x, y = init.x[:, 0], init.x[:, 1]
+    fluid = init.kind == 0
+    above_plate_ends = y > case.plate_rows * case.dx
+    in_gap = fluid & (x > lo) & (x < hi) & above_plate_ends
+    # one row of the gap holds D / dx fluid particles, and the plates beside it are walls
+    row = np.abs(y - y[in_gap].min()) < 1e-12 * case.D
+    assert np.sum(in_gap & row) == 8
+    plate = (init.kind == 1) & (y > 0) & (y < case.rows * case.dx)
+    assert np.all((x[plate] < lo) | (x[plate] > hi))
+    assert np.sum(plate & row) == 2 * case.thick  # both plates, 2 k h thick each
+    # below the plates' lower ends the fluid passes under them
+    assert np.all(fluid[(y > 0) & (y < case.plate_rows * case.dx)])
+    # the reservoir is the wetting phase, the rest the non-wetting one
+    res = case.res_rows * case.dx
+    assert np.all(init.phase[fluid & (y < res)] == 0) and np.all(init.phase[fluid & (y > res)]
+                                                                  == 1)
+    # contact angle 30 degrees from the tensions (Young), H_min^eq from Jurin's height
+    assert case.theta == pytest.approx(30.0, rel=1e-12)
+    jurin = 2 * 0.01 * math.cos(math.radians(30)) / ((100 - 10) * 0.5 * 0.01)
+    radius = 0.01 / (2 * math.cos(math.radians(30)))
+    assert case.exact() == pytest.approx(jurin - 0.5 * (radius - math.sqrt(radius**2
+                                                                            - 0.01**2 / 4)))
+
+
+@pytest.mark.parametrize("sets, message", [
+    (["body_force.acceleration=[0.0, 0.5]"], r"needs gravity along -y"),
+    (["capillary_rise.reservoir=0.5"], r"need 0 < plate_bottom < reservoir < height"),
+    (["capillary_rise.width=1.0"], r"the box must hold the gap and both plates"),
+])
+def test_capillary_rise_refuses_impossible_set_ups(sets, message):
+    with pytest.raises(ConfigError, match=message):
+        make_case(load(ROOT / "runs/capillary_rise.toml", sets))
