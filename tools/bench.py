@@ -1,6 +1,8 @@
-"""Benchmark: fixed 2D and 3D periodic single-phase cases, a fixed number of steps.
+"""Benchmark: fixed 2D and 3D periodic single-phase cases and a 2D two-phase droplet case, a
+fixed number of steps.
 
-    .venv/bin/python tools/bench.py [--repeat 3] [--case 2d|3d|all]
+    .venv/bin/python tools/bench.py [--repeat 3] [--case 2d|3d|2d-two-phase|all]
+    .venv/bin/python tools/bench.py --two-phase-ratio    # two-phase / single-phase speed
     mpiexec -n 2 .venv/bin/python tools/bench.py
     mpiexec -n 2 .venv/bin/python tools/bench.py --scaling
     mpiexec -n 2 .venv/bin/python tools/bench.py --costs
@@ -42,10 +44,28 @@ CASES = {
     "2d": {"cells": [316.0, 316.0], "steps": 30},
     # 58^3 = 195,112 particles, Wendland C4
     "3d": {"cells": [58.0, 58.0, 58.0], "steps": 6},
+    # a droplet in a walled box: 312^2 = 97,344 fluid particles of two phases and 5,056 wall
+    # ghosts (102,400 in all), interfacial forces on, Wendland C4
+    "2d-two-phase": {"resolution": 78, "steps": 30},
 }
 
 
+def two_phase_config():
+    return resolve({
+        "case": {"builder": "droplet", "dim": 2, "name": "bench-2d-two-phase"},
+        "droplet": {"radius": 5.641895835477563e-4, "resolution":
+                    CASES["2d-two-phase"]["resolution"], "box": 4.0},
+        "fluid": {"density": 1000.0, "viscosity": 1e-3},
+        "non_wetting": {"density": 1000.0, "viscosity": 1e-3},
+        "tension": {"wn": 0.01},
+        "sph": {"kernel": "wendland_c4", "background_pressure": 0.5},
+        "time": {"t_end": 1.0},
+    }, source="bench-2d-two-phase")
+
+
 def case_config(name: str):
+    if name == "2d-two-phase":
+        return two_phase_config()
     c = CASES[name]
     dim = len(c["cells"])
     return resolve({
@@ -227,10 +247,32 @@ def rebalance_cost(comm: MPI.Comm, steps: int = 300) -> None:
               f"{worst:.3f}", flush=True)
 
 
+def two_phase_ratio(comm: MPI.Comm, repeat: int) -> None:
+    """Two-phase against single-phase speed, pairs of runs back to back (a ratio within one
+    pair is what a drifting shared machine still allows to compare)."""
+    ratios = []
+    for i in range(repeat):
+        one = bench(comm, "2d")
+        two = bench(comm, "2d-two-phase")
+        ratio = two["particle_steps_per_s_per_core"] / one["particle_steps_per_s_per_core"]
+        ratios.append(ratio)
+        if comm.Get_rank() == 0:
+            print(f"pair {i}: ranks={one['ranks']} single-phase "
+                  f"{one['particle_steps_per_s_per_core']:.3e} two-phase "
+                  f"{two['particle_steps_per_s_per_core']:.3e} particle-steps/s/core, "
+                  f"ratio {ratio:.3f}", flush=True)
+    if comm.Get_rank() == 0:
+        print(f"two-phase / single-phase median ratio: {statistics.median(ratios):.3f}",
+              flush=True)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--case", choices=["2d", "3d", "all"], default="all")
+    ap.add_argument("--case", choices=[*CASES, "all"], default="all")
+    ap.add_argument("--two-phase-ratio", action="store_true",
+                    help="alternate the 2d single-phase and the 2d two-phase case and print "
+                    "the ratio of their particle-steps per second per core")
     ap.add_argument("--scaling", action="store_true",
                     help="alternate 1-rank and all-rank runs and print the speed-up")
     ap.add_argument("--costs", action="store_true",
@@ -242,6 +284,9 @@ def main() -> int:
             checkpoint_cost(comm, name, args.repeat)
         if comm.Get_size() > 1:
             rebalance_cost(comm)
+        return 0
+    if args.two_phase_ratio:
+        two_phase_ratio(comm, args.repeat)
         return 0
     names = list(CASES) if args.case == "all" else [args.case]
     for name in names:
