@@ -44,8 +44,9 @@ CASES = {
     "2d": {"cells": [316.0, 316.0], "steps": 30},
     # 58^3 = 195,112 particles, Wendland C4
     "3d": {"cells": [58.0, 58.0, 58.0], "steps": 6},
-    # a droplet in a walled box: 312^2 = 97,344 fluid particles of two phases and 5,056 wall
-    # ghosts (102,400 in all), interfacial forces on, Wendland C4
+    # a circular droplet (no corners to start from) in a walled box: 312^2 = 97,344 fluid
+    # particles of two phases and 5,056 wall ghosts (102,400 in all), interfacial forces on
+
     "2d-two-phase": {"resolution": 78, "steps": 30},
 }
 
@@ -54,7 +55,7 @@ def two_phase_config():
     return resolve({
         "case": {"builder": "droplet", "dim": 2, "name": "bench-2d-two-phase"},
         "droplet": {"radius": 5.641895835477563e-4, "resolution":
-                    CASES["2d-two-phase"]["resolution"], "box": 4.0},
+                    CASES["2d-two-phase"]["resolution"], "box": 4.0, "shape": "circle"},
         "fluid": {"density": 1000.0, "viscosity": 1e-3},
         "non_wetting": {"density": 1000.0, "viscosity": 1e-3},
         "tension": {"wn": 0.01},
