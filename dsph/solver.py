@@ -639,7 +639,7 @@ class Simulation:
 
     def phase_sums(self, tension_wn: float) -> dict[str, np.ndarray]:
         """This rank's part of the two-phase measures at the current state (the caller
-        reduces): per owned particle phase, volume 1/n, pressure, velocity; colour gradients
+        reduces): per owned particle phase, number density, pressure, velocity; colour gradients
         of fluid and wall particles; the reduced interfacial force of the wn interface alone
         (3.62, 3.63) on the fluid; viscous forces summed by phase pair."""
         self.current_fields()  # valid lists at the current positions
@@ -654,7 +654,7 @@ class Simulation:
         single_phase.viscous_by_phase(nb.fluid_t, nb.nbr_start[:nf + 1], nb.nbr, state,
                                       nb.phases, num.h, num.kernel_id, num.alpha, viscous)
         targets = np.concatenate([nb.fluid_t, nb.wall_t])
-        return {"phase": nb.phases[targets], "volume": 1.0 / nds[targets],
+        return {"phase": nb.phases[targets], "number_density": nds[targets],
                 "pressure": ps[targets], "velocity": vs[targets], "grad": grad,
                 "force_wn": force_wn, "viscous": viscous, "fluid_rows": nf}
 

@@ -22,22 +22,16 @@ import numpy as np
 from mpi4py import MPI
 
 from dsph.parallel.reductions import sums_over_ranks
+from dsph.physics.surface_stress import interfacial_area
 
 W, N, S = 0, 1, 2
 AXES = "xyz"
 
 
-def _area(grad: np.ndarray, phase: np.ndarray, volume: np.ndarray, a: int, b: int) -> float:
-    on_a = phase == a
-    on_b = phase == b
-    return float(np.sum(np.linalg.norm(grad[on_a, b], axis=1) * volume[on_a])
-                 + np.sum(np.linalg.norm(grad[on_b, a], axis=1) * volume[on_b]))
-
-
 def local_vector(sums: dict[str, Any]) -> np.ndarray:
     """This rank's additive parts, in the order `measures` unpacks them."""
     nf = sums["fluid_rows"]
-    phase, vol = sums["phase"], sums["volume"]
+    phase, nd = sums["phase"], sums["number_density"]
     grad = sums["grad"]
     fluid_phase = phase[:nf]
     parts: list[float] = []
@@ -45,8 +39,7 @@ def local_vector(sums: dict[str, Any]) -> np.ndarray:
         on = fluid_phase == a
         parts += [float(np.sum(on)), float(np.sum(sums["pressure"][:nf][on]))]
         parts += list(np.sum(sums["velocity"][:nf][on], axis=0))
-    parts += [_area(grad, phase, vol, W, N), _area(grad, phase, vol, W, S),
-              _area(grad, phase, vol, N, S)]
+    parts += [interfacial_area(grad, nd, phase, a, b) for a, b in ((W, N), (W, S), (N, S))]
     force = sums["force_wn"]
     parts.append(float(np.sum(np.linalg.norm(force, axis=1))))
     # the normal component F . n^wn, n^wn = grad C^wn / |grad C^wn| (pointing from w to n)
