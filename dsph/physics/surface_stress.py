@@ -37,6 +37,18 @@ def stress_components(dim: int) -> int:
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+def _pack_positions(x, nd):
+    """Rows [x, 1/n^2]: each neighbour is then one cache line, not a gather from two arrays."""
+    n, dim = x.shape
+    s = np.empty((n, dim + 1))
+    for k in range(n):
+        for a in range(dim):
+            s[k, a] = x[k, a]
+        s[k, dim] = 1.0 / (nd[k] * nd[k])
+    return s
+
+
+@numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
 def _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h, kernel_id,
                       alpha, out):
     """out[t, q, :] = grad C^{p q} (3.60) at target t of phase p, for every phase q != p
@@ -45,34 +57,49 @@ def _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h,
     At wall ghosts (phase `solid`, C_i = 1 for every pair) the S0 term, the discrete gradient
     of a constant, is left out: the ghost layer is only k h thick, so a ghost's support is cut
     on the solid side, where a filled solid would cancel S0; the solid's own neighbours then
-    need not be listed either."""
+    need not be listed either.
+
+    S0 enters only where C_i = 1 at a fluid particle, i.e. for the pairs (q, p) with q < p. The
+    wetting phase (p = 0) and the solid therefore need only S_q, q != p, and skip their
+    same-phase neighbours before any arithmetic: the bulk of the wetting phase, usually most
+    of the particles, then costs one phase lookup per neighbour."""
     kernel_id = numba.literally(kernel_id)
     dim = x.shape[1]
+    three = dim == 3
+    state = _pack_positions(x, nd)
     inv_h = 1.0 / h
     norm = alpha / h ** (dim + 2)
-    s_q = np.zeros((n_phases, dim))
-    s0 = np.zeros(dim)
-    d = np.zeros(dim)
+    s_q = np.zeros((n_phases, 3))
     for t in range(targets.size):
         i = targets[t]
-        inv_ni2 = 1.0 / (nd[i] * nd[i])
+        p = phase[i]
+        needs_s0 = p != 0 and p != solid
+        inv_ni2 = state[i, dim]
+        xi0, xi1 = state[i, 0], state[i, 1]
+        xi2 = state[i, 2] if three else 0.0
         s_q[:, :] = 0.0
-        s0[:] = 0.0
+        a0 = a1 = a2 = 0.0
         for k in range(nbr_start[t], nbr_start[t + 1]):
             j = nbr[k]
-            r2 = 0.0
-            for a in range(dim):
-                d[a] = x[i, a] - x[j, a]
-                r2 += d[a] * d[a]
-            dwr = norm * shape_derivative_over_q(math.sqrt(r2) * inv_h, kernel_id)
+            pj = phase[j]
+            if pj == p and not needs_s0:
+                continue
+            d0 = xi0 - state[j, 0]
+            d1 = xi1 - state[j, 1]
+            d2 = xi2 - state[j, 2] if three else 0.0
+            dwr = norm * shape_derivative_over_q(
+                math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h, kernel_id)
             if dwr == 0.0:
                 continue
-            inv_nj2 = 1.0 / (nd[j] * nd[j])
-            pj = phase[j]
-            for a in range(dim):
-                s0[a] += (inv_ni2 + inv_nj2) * dwr * d[a]
-                s_q[pj, a] += inv_nj2 * dwr * d[a]
-        p = phase[i]
+            inv_nj2 = state[j, dim]
+            w0 = (inv_ni2 + inv_nj2) * dwr
+            a0 += w0 * d0
+            a1 += w0 * d1
+            a2 += w0 * d2
+            wq = inv_nj2 * dwr
+            s_q[pj, 0] += wq * d0
+            s_q[pj, 1] += wq * d1
+            s_q[pj, 2] += wq * d2
         for q in range(n_phases):
             if q == p:
                 for a in range(dim):
@@ -80,8 +107,10 @@ def _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h,
                 continue
             c_i = 0.0 if p < q else 1.0
             c_0 = 0.0 if p == solid else c_i
-            for a in range(dim):
-                out[t, q, a] = nd[i] * (c_0 * s0[a] + (1.0 - 2.0 * c_i) * s_q[q, a])
+            out[t, q, 0] = nd[i] * (c_0 * a0 + (1.0 - 2.0 * c_i) * s_q[q, 0])
+            out[t, q, 1] = nd[i] * (c_0 * a1 + (1.0 - 2.0 * c_i) * s_q[q, 1])
+            if three:
+                out[t, q, 2] = nd[i] * (c_0 * a2 + (1.0 - 2.0 * c_i) * s_q[q, 2])
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
@@ -117,41 +146,77 @@ def interfacial_stress(grad, phase, sigma, out):
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+def _pack_stress(x, nd, stress):
+    """Rows [x, Π/n^2] and whether Π != 0: one cache line per neighbour, and the bulk where no
+    stress is in reach can be recognised without arithmetic."""
+    n, dim = x.shape
+    nc = stress.shape[1]
+    s = np.empty((n, dim + nc))
+    active = np.zeros(n, dtype=np.bool_)
+    for k in range(n):
+        for a in range(dim):
+            s[k, a] = x[k, a]
+        inv_n2 = 1.0 / (nd[k] * nd[k])
+        for c in range(nc):
+            s[k, dim + c] = stress[k, c] * inv_n2
+            if stress[k, c] != 0.0:
+                active[k] = True
+    return s, active
+
+
+@numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
 def _interfacial_forces(targets, nbr_start, nbr, x, nd, stress, h, kernel_id, alpha, out):
     """(3.62): out[t, :] = Σ_j [Π_i / n_i^2 + Π_j / n_j^2] · dW_ij/dr e_ij for the targets;
-    `stress` packed per cell-sorted row."""
+    `stress` packed per cell-sorted row. A target without stress takes only the neighbours
+    that have one (the other terms are exactly zero)."""
     kernel_id = numba.literally(kernel_id)
     dim = x.shape[1]
+    three = dim == 3
+    state, active = _pack_stress(x, nd, stress)
     inv_h = 1.0 / h
     norm = alpha / h ** (dim + 2)
-    d = np.zeros(dim)
-    s = np.zeros(stress.shape[1])
     for t in range(targets.size):
         i = targets[t]
-        inv_ni2 = 1.0 / (nd[i] * nd[i])
+        own = active[i]
+        xi0, xi1 = state[i, 0], state[i, 1]
+        xi2 = state[i, 2] if three else 0.0
+        # Π_i / n_i^2, packed [xx, xy, yy] or [xx, xy, xz, yy, yz, zz]
+        s0, s1, s2 = state[i, dim], state[i, dim + 1], state[i, dim + 2]
+        if three:
+            s3, s4, s5 = state[i, dim + 3], state[i, dim + 4], state[i, dim + 5]
+        else:
+            s3 = s4 = s5 = 0.0
         f0 = f1 = f2 = 0.0
         for k in range(nbr_start[t], nbr_start[t + 1]):
             j = nbr[k]
-            r2 = 0.0
-            for a in range(dim):
-                d[a] = x[i, a] - x[j, a]
-                r2 += d[a] * d[a]
-            dwr = norm * shape_derivative_over_q(math.sqrt(r2) * inv_h, kernel_id)
+            if not own and not active[j]:
+                continue
+            d0 = xi0 - state[j, 0]
+            d1 = xi1 - state[j, 1]
+            d2 = xi2 - state[j, 2] if three else 0.0
+            dwr = norm * shape_derivative_over_q(
+                math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h, kernel_id)
             if dwr == 0.0:
                 continue
-            inv_nj2 = 1.0 / (nd[j] * nd[j])
-            for c in range(s.size):
-                s[c] = (stress[i, c] * inv_ni2 + stress[j, c] * inv_nj2) * dwr
-            if dim == 2:
-                f0 += s[0] * d[0] + s[1] * d[1]
-                f1 += s[1] * d[0] + s[2] * d[1]
+            if three:
+                t0 = (s0 + state[j, dim]) * dwr
+                t1 = (s1 + state[j, dim + 1]) * dwr
+                t2 = (s2 + state[j, dim + 2]) * dwr
+                t3 = (s3 + state[j, dim + 3]) * dwr
+                t4 = (s4 + state[j, dim + 4]) * dwr
+                t5 = (s5 + state[j, dim + 5]) * dwr
+                f0 += t0 * d0 + t1 * d1 + t2 * d2
+                f1 += t1 * d0 + t3 * d1 + t4 * d2
+                f2 += t2 * d0 + t4 * d1 + t5 * d2
             else:
-                f0 += s[0] * d[0] + s[1] * d[1] + s[2] * d[2]
-                f1 += s[1] * d[0] + s[3] * d[1] + s[4] * d[2]
-                f2 += s[2] * d[0] + s[4] * d[1] + s[5] * d[2]
+                t0 = (s0 + state[j, dim]) * dwr
+                t1 = (s1 + state[j, dim + 1]) * dwr
+                t2 = (s2 + state[j, dim + 2]) * dwr
+                f0 += t0 * d0 + t1 * d1
+                f1 += t1 * d0 + t2 * d1
         out[t, 0] = f0
         out[t, 1] = f1
-        if dim == 3:
+        if three:
             out[t, 2] = f2
 
 
