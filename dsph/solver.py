@@ -641,7 +641,8 @@ class Simulation:
         """This rank's part of the two-phase measures at the current state (the caller
         reduces): per owned particle phase, number density, pressure, velocity; colour gradients
         of fluid and wall particles; the reduced interfacial force of the wn interface alone
-        (3.62, 3.63) on the fluid; viscous forces summed by phase pair."""
+        (3.62, 3.63) on the fluid; viscous forces summed by phase pair; which fluid particles
+        are interfacial (another fluid within k h)."""
         self.current_fields()  # valid lists at the current positions
         num, nb, P = self.num, self._nb, self.particles
         xs, vs, nds, ps = self._pair_fields(P.x, P.u, nb)
@@ -653,8 +654,13 @@ class Simulation:
         viscous = np.zeros((num.n_phases, num.n_phases, num.dim))
         single_phase.viscous_by_phase(nb.fluid_t, nb.nbr_start[:nf + 1], nb.nbr, state,
                                       nb.phases, num.h, num.kernel_id, num.alpha, viscous)
+        interfacial = np.empty(nf, dtype=np.bool_)
+        surface_stress.within_reach_of_other_fluid(
+            nb.fluid_t, nb.nbr_start[:nf + 1], nb.nbr, xs, nb.phases, num.solid, num.cutoff,
+            interfacial)
         targets = np.concatenate([nb.fluid_t, nb.wall_t])
         return {"phase": nb.phases[targets], "number_density": nds[targets],
+                "interfacial": interfacial,
                 "pressure": ps[targets], "velocity": vs[targets], "grad": grad,
                 "force_wn": force_wn, "viscous": viscous, "fluid_rows": nf}
 

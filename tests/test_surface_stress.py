@@ -135,3 +135,22 @@ def test_contact_line_reduction_removes_only_the_normal_component():
     assert np.allclose(np.sum(reduced[:4] * tangent, 1), np.sum(force[:4] * tangent, 1),
                        rtol=1e-13, atol=0)
     assert np.array_equal(reduced[4], force[4])
+
+
+def test_interfacial_particles_are_those_within_reach_of_the_other_fluid():
+    """The bulk/interface split of P_C^va (bulk) on a flat interface between rows: a particle
+    is interfacial exactly when its distance to the nearest row of the other fluid is below
+    k h; the solid does not count as another fluid."""
+    lat = Lattice("wendland_c4", 31)
+    y = lat.x[:, 1]
+    phase = np.where(y > 0.0, N_PHASE, W_PHASE)
+    phase[y < -10.5 * DX] = 2  # a solid band below: no interface with it counted
+    start, nbr = lat.lists(lat.mid)
+    flag = np.empty(lat.mid.size, dtype=np.bool_)
+    ss.within_reach_of_other_fluid(lat.mid, start, nbr, lat.x, phase, 2, lat.cut, flag)
+    ym = y[lat.mid]
+    # the nearest other-fluid row: y = +dx for w particles, y = 0 for n particles
+    gap = np.where(phase[lat.mid] == W_PHASE, DX - ym, ym)
+    fluid = phase[lat.mid] != 2
+    assert np.array_equal(flag[fluid], gap[fluid] < lat.cut - 1e-9 * DX)
+    assert flag[fluid].any() and not flag[fluid].all()

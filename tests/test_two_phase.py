@@ -88,12 +88,14 @@ def test_square_droplet_relaxes_to_the_young_laplace_pressure(tmp_path):
     """§4.4 at R/dx = 8 (Wendland, p_0 = 0.5 max c^2 rho_0): the square relaxes to the disc of
     its volume; measured at t = 0.2 s: P_C^sa +0.03 %, P_C^va -15.5 % (the diffuse interface,
     k h = 3.4 dx wide, holds a large share of the particles at this resolution; the thesis'
-    Fig. 4.9 shows P_C^va errors falling linearly with R/dx), mu max|u| / sigma 8e-6."""
+    Fig. 4.9 shows P_C^va errors falling linearly with R/dx), mu max|u| / sigma 8e-6; over
+    the bulk particles only (§4.4's remedy) P_C^va -2.2 % at t = 0.15 s."""
     cfg = load(ROOT / "runs/droplet.toml", ["droplet.resolution=8"])
     summary = run(MPI.COMM_SELF, cfg, tmp_path, RunLimits(0.15, None))
     assert summary["pc_exact"] == pytest.approx(0.01 / summary["radius"], rel=1e-12)
     assert abs(summary["pc_sa_error"]) < 0.02
     assert abs(summary["pc_va_error"]) < 0.2
+    assert abs(summary["pc_va_bulk_error"]) < 0.05
     rows = list(csv.DictReader(open(tmp_path / "diagnostics.csv")))
     last = rows[-1]
     assert float(last["area_wn"]) == pytest.approx(2 * math.pi * summary["radius"], rel=0.02)

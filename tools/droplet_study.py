@@ -29,7 +29,8 @@ def run_point(kernel: str, n: int, args) -> dict:
         f"time.t_end={args.t_end!r}", *args.set], args.out / f"{kernel}_{n}")
     v = json.loads((where / "validation.json").read_text())
     return {"kernel": kernel, "resolution": n, "dim": args.dim, "pc_exact": v["pc_exact"],
-            "pc_va_error": v["pc_va_error"], "pc_sa_error": v["pc_sa_error"],
+            "pc_va_error": v["pc_va_error"],
+            "pc_va_bulk_error": v["pc_va_bulk_error"], "pc_sa_error": v["pc_sa_error"],
             "kinetic_energy": v["kinetic_energy"], "max_speed": v["max_speed"],
             "capillary_number_spurious": v["capillary_number_spurious"], "time": v["time"]}
 
@@ -46,6 +47,8 @@ def plot(rows: list[dict], path: Path) -> None:
         n = [r["resolution"] for r in pts]
         a.loglog(n, [abs(r["pc_va_error"]) for r in pts], "o-", color=f"C{k}",
                  label=f"P_C^va, {kernel}")
+        a.loglog(n, [abs(r["pc_va_bulk_error"]) for r in pts], "^:", color=f"C{k}",
+                 label=f"P_C^va bulk, {kernel}")
         a.loglog(n, [abs(r["pc_sa_error"]) for r in pts], "s--", color=f"C{k}",
                  label=f"P_C^sa, {kernel}")
         b.loglog(n, [r["capillary_number_spurious"] for r in pts], "o-", color=f"C{k}",
@@ -76,10 +79,11 @@ def main() -> int:
     with ThreadPoolExecutor(args.jobs) as pool:
         rows = list(pool.map(lambda p: run_point(p[0], p[1], args), study))
     points.write_csv(rows, args.out / "droplet_study.csv")
-    lines = ["| kernel | R/dx | P_C^va error | P_C^sa error | kinetic energy | Ca spurious |",
-             "|---|---|---|---|---|---|"]
+    lines = ["| kernel | R/dx | P_C^va error | P_C^va bulk error | P_C^sa error | kinetic energy"
+             " | Ca spurious |", "|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['kernel']} | {r['resolution']} | {100 * r['pc_va_error']:+.2f} % | "
+                     f"{100 * r['pc_va_bulk_error']:+.2f} % | "
                      f"{100 * r['pc_sa_error']:+.2f} % | {r['kinetic_energy']:.3g} | "
                      f"{r['capillary_number_spurious']:.3g} |")
     (args.out / "droplet_study.md").write_text("\n".join(lines) + "\n")

@@ -8,6 +8,10 @@
   to tangential noise in the force but reads low where the force leans off the normal on a
   lattice-like interface (-3 % on a lattice disc, +0.7 / -2.6 % for the two in the relaxed
   droplet at R/dx = 16);
+  `pc_va_bulk` is (4.6) over the bulk particles only (no particle of the other fluid within
+  k h), the remedy §4.4 names for the diffuse interface: there the CSS stress (3.61) lowers the
+  particle pressures by up to ~sigma |grad C| / 2 (the normal stress along the interface), and
+  these particles are a larger share of the droplet than of its surroundings;
 - interfacial areas A_ab = Σ_i delta_i^ab / n_i (4.7) for wn, ws, ns, and specific areas
   a_ab = A_ab / V (V: the sample volume);
 - viscous interaction forces (§6.2.3): F^V_wn on the wetting phase from the non-wetting one,
@@ -39,6 +43,8 @@ def local_vector(sums: dict[str, Any]) -> np.ndarray:
         on = fluid_phase == a
         parts += [float(np.sum(on)), float(np.sum(sums["pressure"][:nf][on]))]
         parts += list(np.sum(sums["velocity"][:nf][on], axis=0))
+        bulk = on & ~sums["interfacial"]
+        parts += [float(np.sum(bulk)), float(np.sum(sums["pressure"][:nf][bulk]))]
     parts += [interfacial_area(grad, nd, phase, a, b) for a, b in ((W, N), (W, S), (N, S))]
     force = sums["force_wn"]
     parts.append(float(np.sum(np.linalg.norm(force, axis=1))))
@@ -60,11 +66,12 @@ def measures(comm: MPI.Comm, sums: dict[str, Any], sample_volume: float, dim: in
     g = sums_over_ranks(comm, local_vector(sums))
     out: dict[str, float] = {}
     k = 0
-    count, p_sum, u_sum = {}, {}, {}
+    count, p_sum, u_sum, bulk_count, bulk_p_sum = {}, {}, {}, {}, {}
     for a in ("w", "n"):
         count[a], p_sum[a] = g[k], g[k + 1]
         u_sum[a] = g[k + 2:k + 2 + dim]
-        k += 2 + dim
+        bulk_count[a], bulk_p_sum[a] = g[k + 2 + dim], g[k + 3 + dim]
+        k += 4 + dim
     total = count["w"] + count["n"]
     area = dict(zip(("wn", "ws", "ns"), g[k:k + 3], strict=True))
     k += 3
@@ -76,6 +83,9 @@ def measures(comm: MPI.Comm, sums: dict[str, Any], sample_volume: float, dim: in
     for a in ("w", "n"):
         out[f"saturation_{a}"] = count[a] / total
     out["pc_va"] = mean_p["n"] - mean_p["w"]
+    bulk_p = {a: bulk_p_sum[a] / bulk_count[a] if bulk_count[a] else float("nan")
+              for a in bulk_count}
+    out["pc_va_bulk"] = bulk_p["n"] - bulk_p["w"]
     interface = area["wn"] > 0
     out["pc_sa"] = force_wn / area["wn"] if interface else float("nan")
     out["pc_sa_normal"] = force_wn_normal / area["wn"] if interface else float("nan")

@@ -182,6 +182,8 @@ class Droplet(Case):
             summary.update({
                 "pc_exact": exact, "pc_va": last.get("pc_va"), "pc_sa": last.get("pc_sa"),
                 "pc_va_error": last["pc_va"] / exact - 1 if rows else None,
+                "pc_va_bulk": last.get("pc_va_bulk"),
+                "pc_va_bulk_error": last["pc_va_bulk"] / exact - 1 if rows else None,
                 "pc_sa_error": last["pc_sa"] / exact - 1 if rows else None,
                 "kinetic_energy": last.get("kinetic_energy"),
                 "max_speed": last.get("max_speed"),
@@ -220,6 +222,7 @@ class Droplet(Case):
         if self.velocity == "rest":
             exact = summary["pc_exact"]
             ax.plot(t, [r["pc_va"] / exact for r in rows], label="P_C^va (4.6)")
+            ax.plot(t, [r["pc_va_bulk"] / exact for r in rows], label="P_C^va, bulk particles")
             ax.plot(t, [r["pc_sa"] / exact for r in rows], label="P_C^sa")
             ax.axhline(1.0, color="k", lw=0.8, label="Young-Laplace")
             ax.set_ylabel("P_C / P_C^eq")

@@ -237,6 +237,28 @@ def reduce_at_solid(force, grad, phase, solid):
                 force[t, a] -= fg / g2 * grad[t, solid, a]
 
 
+@numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+def within_reach_of_other_fluid(targets, nbr_start, nbr, x, phase, solid, radius, out):
+    """out[t] = whether fluid target t has a particle of another fluid phase closer than
+    `radius` (k h: the diffuse interface), i.e. is an interfacial particle, not bulk (§4.4)."""
+    dim = x.shape[1]
+    r2_max = radius * radius
+    for t in range(targets.size):
+        i = targets[t]
+        p = phase[i]
+        out[t] = False
+        for k in range(nbr_start[t], nbr_start[t + 1]):
+            j = nbr[k]
+            if phase[j] == p or phase[j] == solid:
+                continue
+            r2 = 0.0
+            for a in range(dim):
+                r2 += (x[i, a] - x[j, a]) ** 2
+            if r2 < r2_max:
+                out[t] = True
+                break
+
+
 @numba.njit(cache=True)
 def colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h, kernel_id,
                      alpha, out):

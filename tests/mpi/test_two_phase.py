@@ -66,7 +66,8 @@ def test_two_phase_two_ranks_match_one(name):
         scale["velocity_w"] = scale["velocity_n"] = umax
         mu = max(cfg["fluid"]["viscosity"], cfg["non_wetting"]["viscosity"])
         # P_C^va is a difference of two mean pressures of size p_0
-        scale["pc_va"] = max(scale["pc_va"], scale["pressure_w"], scale["pressure_n"])
+        for key in ("pc_va", "pc_va_bulk"):
+            scale[key] = max(scale[key], scale["pressure_w"], scale["pressure_n"])
         for pair in ("wn", "ws", "ns", "fs"):  # viscous force per unit length ~ mu u
             scale[f"viscous_{pair}"] = max(scale[f"viscous_{pair}"], mu * umax)
         for key, value in one_m.items():
