@@ -10,6 +10,7 @@ import pytest
 from mpi4py import MPI
 
 from dsph.cases import make_case
+from dsph.cases.droplet import fit_period, rayleigh_velocity
 from dsph.cases.layered_flow import yiotis
 from dsph.config import ConfigError, load, resolve, tomllib
 from dsph.physics import eos
@@ -146,3 +147,32 @@ def test_capillary_rise_geometry_and_reference_height():
 def test_capillary_rise_refuses_impossible_set_ups(sets, message):
     with pytest.raises(ConfigError, match=message):
         make_case(load(ROOT / "runs/capillary_rise.toml", sets))
+
+
+def test_rayleigh_field_is_divergence_free():
+    """(4.10) is the divergence-free field §4.7 starts the droplet with: central differences
+    of its divergence vanish to 1e-8 of its velocity gradients."""
+    x = np.random.default_rng(0).uniform(-0.3, 0.3, (500, 2))
+    step = 1e-6
+    grads = []
+    for a in range(2):
+        e = np.zeros(2)
+        e[a] = step
+        grads.append((rayleigh_velocity(x + e, 10.0, 0.05)[:, a]
+                      - rayleigh_velocity(x - e, 10.0, 0.05)[:, a]) / (2 * step))
+    assert np.abs(grads[0] + grads[1]).max() < 1e-8 * np.abs(grads[0]).max()
+
+
+def test_period_fit_recovers_a_damped_oscillation():
+    """The period of (4.11) is read off the quarter's centre of mass by fitting a damped sine;
+    over 1.5 periods with noise of 2 % of the amplitude and a guess 20 % off, the fit returns
+    the true period within 0.5 % and a standard error that covers the miss."""
+    rng = np.random.default_rng(1)
+    tau = 0.3259
+    t = np.linspace(0.0, 1.5 * tau, 240)
+    y = 0.08 + 0.004 * np.exp(-1.5 * t) * np.sin(2 * np.pi * t / tau + 0.7)
+    y += rng.normal(0.0, 8e-5, t.size)
+    period, err = fit_period(t, y, 1.2 * tau)
+    assert period == pytest.approx(tau, rel=0.005)
+    assert 0 < err < 0.005 * tau
+    assert abs(period - tau) < 4 * err

@@ -1,0 +1,97 @@
+"""Period of the oscillating droplet against Rayleigh's tau = 2 pi sqrt(R^3 rho_n / (6 sigma))
+over the interfacial tension (thesis §4.7, Fig. 4.19): runs runs/oscillating_droplet.toml for
+each sigma.
+
+    .venv/bin/python tools/oscillating_droplet.py [--tensions 0.5 1 2] [--periods 1.5]
+        [--box 3] [--jobs 2] [--out DIR] [--set KEY=VALUE ...]
+
+Each point runs `--periods` Rayleigh periods (the fit of a damped sine to the quarter's centre
+of mass needs little more than one) in OUT/sigma<sigma>; completed points are not run again.
+`--box` is the side of the fluid box in units of R: with the density ratio 1000 the light
+phase carries no inertia to speak of, so the thesis' 6 R can be narrowed to 3 R (a gap of
+0.5 R = 10 dx to the walls at R/dx = 20), which is 4x fewer particles.
+Results: OUT/oscillating_droplet.csv, .md and OUT/period.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import points  # noqa: E402
+
+from dsph.cases.droplet import rayleigh_period  # noqa: E402
+from dsph.config import load  # noqa: E402
+
+CASE = ROOT / "runs/oscillating_droplet.toml"
+
+
+def run_point(sigma: float, args) -> dict:
+    cfg = load(CASE, args.set)
+    t_end = args.periods * rayleigh_period(cfg["droplet"]["radius"],
+                                           cfg["non_wetting"]["density"], sigma)
+    where = points.run_point(CASE, [
+        f"tension.wn={sigma!r}", f"droplet.box={args.box!r}", f"time.t_end={t_end!r}",
+        *args.set], args.out / f"sigma{sigma:g}")
+    v = json.loads((where / "validation.json").read_text())
+    return {"sigma": sigma, "period": v["period"], "period_std": v["period_std"],
+            "period_exact": v["period_exact"], "period_error": v["period_error"],
+            "radius": v["radius"], "time": v["time"]}
+
+
+def plot(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(4.5, 3.4))
+    s = np.geomspace(min(r["sigma"] for r in rows) / 1.5, max(r["sigma"] for r in rows) * 1.5)
+    radius = rows[0]["radius"]
+    rho = rows[0]["period_exact"] ** 2 * 6 * rows[0]["sigma"] / (4 * np.pi**2 * radius**3)
+    ax.loglog(s, [rayleigh_period(radius, rho, x) for x in s], "k-", lw=0.8,
+              label="Rayleigh (4.11)")
+    ax.errorbar([r["sigma"] for r in rows], [r["period"] for r in rows],
+                yerr=[2 * r["period_std"] for r in rows], fmt="o", mfc="none", label="SPH")
+    ax.set_xlabel("sigma_wn [N/m]")
+    ax.set_ylabel("period [s]")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--tensions", type=float, nargs="+", default=[0.5, 1.0, 2.0])
+    ap.add_argument("--periods", type=float, default=1.5)
+    ap.add_argument("--box", type=float, default=3.0)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--out", type=Path, default=ROOT / "out/oscillating_droplet_study")
+    args = ap.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    with ThreadPoolExecutor(args.jobs) as pool:
+        rows = list(pool.map(lambda s: run_point(s, args), args.tensions))
+    points.write_csv(rows, args.out / "oscillating_droplet.csv")
+    lines = ["| sigma [N/m] | period [s] | +- (1 s.e.) | Rayleigh [s] | error |",
+             "|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['sigma']:g} | {r['period']:.4f} | {r['period_std']:.1e} | "
+                     f"{r['period_exact']:.4f} | {100 * r['period_error']:+.2f} % |")
+    (args.out / "oscillating_droplet.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    plot(rows, args.out / "period.png")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
