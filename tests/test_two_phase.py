@@ -139,10 +139,30 @@ def test_capillary_rise_geometry_and_reference_height():
                                                                             - 0.01**2 / 4)))
 
 
+def test_capillary_rise_can_start_with_a_column_in_the_gap():
+    """gap_fill = 3 D: the wetting phase fills the gap 3 D above the reservoir, and only the
+    gap; the rest of the set-up is unchanged."""
+    cfg = load(ROOT / "runs/capillary_rise.toml", ["capillary_rise.resolution=8",
+                                                    "capillary_rise.gap_fill=3.0"])
+    case = make_case(cfg)
+    init = case.build(0, (-1.0, 1.0), 0)
+    lo, hi = case.gap_x()
+    x, y = init.x[:, 0], init.x[:, 1]
+    fluid = init.kind == 0
+    in_gap = (x > lo) & (x < hi)
+    top = (case.res_rows + 3 * 8) * case.dx
+    res = case.res_rows * case.dx
+    assert np.all(init.phase[fluid & in_gap & (y < top)] == 0)
+    assert np.all(init.phase[fluid & in_gap & (y > top)] == 1)
+    assert np.all(init.phase[fluid & ~in_gap & (y > res)] == 1)
+    assert np.sum(fluid & in_gap & (y > res) & (y < top)) == 3 * 8 * 8
+
+
 @pytest.mark.parametrize("sets, message", [
     (["body_force.acceleration=[0.0, 0.5]"], r"needs gravity along -y"),
     (["capillary_rise.reservoir=0.5"], r"need 0 < plate_bottom < reservoir < height"),
     (["capillary_rise.width=1.0"], r"the box must hold the gap and both plates"),
+    (["capillary_rise.gap_fill=6.5"], r"the column in the gap would reach the top"),
 ])
 def test_capillary_rise_refuses_impossible_set_ups(sets, message):
     with pytest.raises(ConfigError, match=message):

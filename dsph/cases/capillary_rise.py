@@ -41,6 +41,10 @@ SCHEMA = {
                   "units of D", check=positive),
     "reservoir": Key("float", 2.5, "initial height H_res of the wetting reservoir, in units "
                      "of D", check=positive),
+    "gap_fill": Key("float", 0.0, "initial height of the wetting column inside the gap above "
+                    "the reservoir, in units of D: 0 = the thesis' flat start; near Jurin's "
+                    "height the run skips most of the rise and its slowly damped swings",
+                    check=lambda v: None if v >= 0 else "must be >= 0"),
     "plate_bottom": Key("float", 1.0, "height of the plates' lower ends above the floor, in "
                         "units of D", check=positive),
 }
@@ -77,6 +81,7 @@ class CapillaryRise(Case):
         self.rows = int(round(p["height"] * self.n))
         self.res_rows = int(round(p["reservoir"] * self.n))
         self.plate_rows = int(round(p["plate_bottom"] * self.n))
+        self.fill_rows = int(round(p["gap_fill"] * self.n))
         if self.cols < self.n + 2 * self.thick + 2 * self.nw:
             raise ConfigError(f"{cfg.source}: [capillary_rise] width: the box must hold the "
                               f"gap and both plates with fluid outside; use at least "
@@ -85,6 +90,10 @@ class CapillaryRise(Case):
             raise ConfigError(f"{cfg.source}: [capillary_rise] plate_bottom, reservoir, "
                               f"height: need 0 < plate_bottom < reservoir < height so that "
                               f"the plates dip into the reservoir")
+        if self.res_rows + self.fill_rows >= self.rows:
+            raise ConfigError(f"{cfg.source}: [capillary_rise] gap_fill: the column in the "
+                              f"gap would reach the top; need reservoir + gap_fill < height "
+                              f"({p['reservoir']:g} + {p['gap_fill']:g} >= {p['height']:g})")
         g = cfg["body_force"]["acceleration"]
         if not (g[0] == 0.0 and g[1] < 0.0):
             raise ConfigError(f"{cfg.source}: [body_force] acceleration: capillary rise "
@@ -128,7 +137,9 @@ class CapillaryRise(Case):
                  ) & (y > self.plate_rows * self.dx)
         outside = (y < 0) | (y > self.rows * self.dx)
         kind = np.where(plate | outside, WALL, FLUID)
-        phase = np.where(y < self.res_rows * self.dx, 0, 1)
+        in_gap = (x[:, 0] > lo) & (x[:, 0] < hi)
+        column = in_gap & (y < (self.res_rows + self.fill_rows) * self.dx)
+        phase = np.where((y < self.res_rows * self.dx) | column, 0, 1)
         zeros = np.zeros_like(x)
         return InitialParticles(ids=ids, x=x, kind=kind, u=zeros, wall_u=zeros.copy(),
                                 phase=phase)
