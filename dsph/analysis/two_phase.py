@@ -9,9 +9,10 @@
   lattice-like interface (-3 % on a lattice disc, +0.7 / -2.6 % for the two in the relaxed
   droplet at R/dx = 16);
   `pc_va_bulk` is (4.6) over the bulk particles only (no particle of the other fluid within
-  k h), the remedy §4.4 names for the diffuse interface: there the CSS stress (3.61) lowers the
-  particle pressures by up to ~sigma |grad C| / 2 (the normal stress along the interface), and
-  these particles are a larger share of the droplet than of its surroundings;
+  k h), the remedy §4.4 names for the diffuse interface: across it the particle pressures pass
+  smoothly from p^n to p^w (Fig. 4.8; the force of (3.61)-(3.62) is spread over k h), so its
+  particles pull <p>^n down and <p>^w up, and they are a larger share of a small droplet than
+  of its surroundings;
 - interfacial areas A_ab = Σ_i delta_i^ab / n_i (4.7) for wn, ws, ns, and specific areas
   a_ab = A_ab / V (V: the sample volume);
 - viscous interaction forces (§6.2.3): F^V_wn on the wetting phase from the non-wetting one,
