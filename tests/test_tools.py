@@ -96,3 +96,20 @@ def test_sweep_point_starts_from_the_previous_point_then_continues_its_own(
     (again,), _ = sweep_commands(monkeypatch, tmp_path, (previous, 2.5))
     assert option(again, "--restart") == str(ckpts.parent / "checkpoints")
     assert "--initial-state" not in again
+
+
+def test_capillary_rise_tool_starts_the_gap_column_at_jurins_height():
+    """--start jurin fills the gap to H^eq = 2 sigma cos(theta) / ((rho_w - rho_n) g D)
+    (0.01 N/m, 100 / 10 kg/m^3, g = 0.5 m/s^2, D = 10 mm: 3.849 D at 30 degrees); --start
+    flat leaves the thesis' flat start."""
+    import capillary_rise
+
+    args = Namespace(resolution=20, t_end=1.0, set=[], start="jurin")
+    sets = capillary_rise.point_sets(30.0, args)
+    fill = [s for s in sets if s.startswith("capillary_rise.gap_fill=")]
+    jurin = 2 * 0.01 * np.cos(np.radians(30.0)) / (90 * 0.5 * 0.01) / 0.01
+    assert len(fill) == 1 and float(fill[0].split("=")[1]) == pytest.approx(jurin, rel=1e-12)
+    assert "tension.contact_angle=30.0" in sets and "capillary_rise.resolution=20" in sets
+    args.start = "flat"
+    assert not any(s.startswith("capillary_rise.gap_fill") for s in
+                   capillary_rise.point_sets(30.0, args))

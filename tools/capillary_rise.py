@@ -1,0 +1,109 @@
+"""Lowest point of the equilibrium gap meniscus against H_min^eq over the contact angle (thesis
+§4.6, Figs. 4.16-4.18): runs runs/capillary_rise.toml for each angle.
+
+    .venv/bin/python tools/capillary_rise.py [--angles 15 30 45 60 75] [--resolution 40]
+        [--start flat|jurin] [--t-end 3] [--jobs 2] [--out DIR] [--set KEY=VALUE ...]
+
+`--start flat` is the thesis' start (the reservoir level everywhere, the rise from rest);
+`--start jurin` fills the gap to Jurin's mean height H^eq above the reservoir
+(`[capillary_rise] gap_fill`), so the run only forms the meniscus and settles the small
+mismatch instead of rising 3-4 D and swinging about the equilibrium for seconds. Each point is
+one `dsph run` in OUT/theta<angle>; completed points are not run again. Results:
+OUT/capillary_rise.csv, .md (relative and absolute errors; the thesis reads the absolute
+error against k h) and OUT/capillary_rise.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import points  # noqa: E402
+
+from dsph.cases.capillary_rise import jurin_height, lowest_meniscus_point  # noqa: E402
+from dsph.config import load  # noqa: E402
+
+CASE = ROOT / "runs/capillary_rise.toml"
+
+
+def point_sets(theta: float, args) -> list[str]:
+    """The --set items of one angle: resolution, contact angle, end time and, for
+    --start jurin, the gap column at Jurin's height."""
+    sets = [f"capillary_rise.resolution={args.resolution}", f"tension.contact_angle={theta!r}",
+            f"time.t_end={args.t_end!r}", *args.set]
+    if args.start == "jurin":
+        cfg = load(CASE, sets)
+        d = cfg["capillary_rise"]["gap"]
+        h = jurin_height(cfg["tension"]["wn"], theta, cfg["fluid"]["density"],
+                         cfg["non_wetting"]["density"], -cfg["body_force"]["acceleration"][1], d)
+        sets.append(f"capillary_rise.gap_fill={h / d!r}")
+    return sets
+
+
+def run_point(theta: float, args) -> dict:
+    where = points.run_point(CASE, point_sets(theta, args), args.out / f"theta{theta:g}")
+    v = json.loads((where / "validation.json").read_text())
+    return {"theta": theta, "resolution": v["resolution"], "h_min": v["lowest_gap_meniscus"],
+            "h_min_exact": v["h_min_exact"], "h_min_error": v["h_min_error"],
+            "h_min_abs_error": v["h_min_abs_error"], "jurin_height": v["jurin_height"],
+            "time": v["time"]}
+
+
+def plot(rows: list[dict], path: Path, gap: float) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cfg = load(CASE)
+    theta = np.linspace(5.0, 85.0, 100)
+    exact = [lowest_meniscus_point(cfg["tension"]["wn"], t, cfg["fluid"]["density"],
+                                   cfg["non_wetting"]["density"],
+                                   -cfg["body_force"]["acceleration"][1], gap) for t in theta]
+    fig, ax = plt.subplots(figsize=(4.5, 3.4))
+    ax.plot(theta, np.array(exact) / gap, "k-", lw=0.8, label="H_min^eq")
+    ax.plot([r["theta"] for r in rows], [r["h_min"] / gap for r in rows], "o", mfc="none",
+            label=f"SPH, D/dx = {rows[0]['resolution']}")
+    ax.set_xlabel("contact angle [deg]")
+    ax.set_ylabel("H_min / D")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--angles", type=float, nargs="+", default=[15.0, 30.0, 45.0, 60.0, 75.0])
+    ap.add_argument("--resolution", type=int, default=40)
+    ap.add_argument("--start", choices=("flat", "jurin"), default="flat")
+    ap.add_argument("--t-end", type=float, default=3.0)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--out", type=Path, default=ROOT / "out/capillary_rise_study")
+    args = ap.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    with ThreadPoolExecutor(args.jobs) as pool:
+        rows = list(pool.map(lambda t: run_point(t, args), args.angles))
+    points.write_csv(rows, args.out / "capillary_rise.csv")
+    gap = load(CASE, args.set)["capillary_rise"]["gap"]
+    lines = ["| theta | H_min / D | H_min^eq / D | error | error / D |", "|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['theta']:g} | {r['h_min'] / gap:.3f} | {r['h_min_exact'] / gap:.3f}"
+                     f" | {100 * r['h_min_error']:+.1f} % | {r['h_min_abs_error'] / gap:+.3f} |")
+    (args.out / "capillary_rise.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    plot(rows, args.out / "capillary_rise.png", gap)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
