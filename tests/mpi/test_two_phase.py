@@ -28,6 +28,12 @@ CASES = {
     # interfacial stress on the wall ghosts, which travels with the halos too
     "layered": ("layered_flow.toml", ["layered_flow.resolution=16", "tension.wn=0.01",
                                       "tension.ws=0.004"], 300),
+    # slabs along x cut the plates, both contact lines' reduction (3.63) and the meniscus
+    "capillary_rise": ("capillary_rise.toml", ["capillary_rise.resolution=8",
+                                               "capillary_rise.gap_fill=2.0"], 150),
+    # density ratio 1000, the field (4.10) moving the droplet across the slab face
+    "oscillating": ("oscillating_droplet.toml", ["droplet.resolution=8", "droplet.box=3.0"],
+                    150),
 }
 
 
