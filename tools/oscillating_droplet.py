@@ -2,14 +2,18 @@
 over the interfacial tension (thesis §4.7, Fig. 4.19): runs runs/oscillating_droplet.toml for
 each sigma.
 
-    .venv/bin/python tools/oscillating_droplet.py [--tensions 0.5 1 2] [--periods 1.5]
-        [--box 3] [--jobs 2] [--out DIR] [--set KEY=VALUE ...]
+    .venv/bin/python tools/oscillating_droplet.py [--tensions 0.5 1 1.5] [--periods 1.3]
+        [--box 3] [--u0 5] [--jobs 2] [--out DIR] [--set KEY=VALUE ...]
 
 Each point runs `--periods` Rayleigh periods (the fit of a damped sine to the quarter's centre
 of mass needs little more than one) in OUT/sigma<sigma>; completed points are not run again.
 `--box` is the side of the fluid box in units of R: with the density ratio 1000 the light
 phase carries no inertia to speak of, so the thesis' 6 R can be narrowed to 3 R (a gap of
-0.5 R = 10 dx to the walls at R/dx = 20), which is 4x fewer particles.
+0.5 R = 10 dx to the walls at R/dx = 20), which is 4x fewer particles. The field (4.10) starts
+each droplet with U_0 = u0 sqrt(sigma / 1 N/m), so that the amplitude (~ U_0 tau) is the same
+for every sigma: (4.11) is the small-amplitude period, and at U_0 = 10 m/s, sigma = 1 N/m the
+swing is large enough to lengthen it by 13 % at R/dx = 20 (30 % at R/dx = 10, against 3 % at
+5 m/s). U_ref of (3.68) stays at the case file's 10 m/s, so c and p_0 do not change with U_0.
 Results: OUT/oscillating_droplet.csv, .md and OUT/period.png.
 """
 
@@ -17,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -38,9 +43,10 @@ def run_point(sigma: float, args) -> dict:
     cfg = load(CASE, args.set)
     t_end = args.periods * rayleigh_period(cfg["droplet"]["radius"],
                                            cfg["non_wetting"]["density"], sigma)
+    u0 = args.u0 * math.sqrt(sigma)
     where = points.run_point(CASE, [
         f"tension.wn={sigma!r}", f"droplet.box={args.box!r}", f"time.t_end={t_end!r}",
-        *args.set], args.out / f"sigma{sigma:g}")
+        f"droplet.u0={u0!r}", *args.set], args.out / f"sigma{sigma:g}")
     v = json.loads((where / "validation.json").read_text())
     return {"sigma": sigma, "period": v["period"], "period_std": v["period_std"],
             "period_exact": v["period_exact"], "period_error": v["period_error"],
@@ -71,8 +77,9 @@ def plot(rows: list[dict], path: Path) -> None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--tensions", type=float, nargs="+", default=[0.5, 1.0, 2.0])
-    ap.add_argument("--periods", type=float, default=1.5)
+    ap.add_argument("--tensions", type=float, nargs="+", default=[0.5, 1.0, 1.5])
+    ap.add_argument("--periods", type=float, default=1.3)
+    ap.add_argument("--u0", type=float, default=5.0, help="U_0 [m/s] at sigma = 1 N/m")
     ap.add_argument("--box", type=float, default=3.0)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--set", action="append", default=[])
