@@ -12,7 +12,8 @@ phase carries no inertia to speak of, so the thesis' 6 R can be narrowed to 3 R 
 0.5 R = 10 dx to the walls at R/dx = 20), which is 4x fewer particles. The field (4.10) starts
 each droplet with U_0 = u0 sqrt(sigma / 1 N/m), so that the amplitude (~ U_0 tau) is the same
 for every sigma: (4.11) is the small-amplitude period, and at U_0 = 10 m/s, sigma = 1 N/m the
-fitted period at R/dx = 10 is 30 % longer, against 2.8 % at 5 m/s. U_ref of (3.68) stays at the case file's 10 m/s, so c and p_0 do not change with U_0.
+fitted period at R/dx = 10 is 30 % longer, against 2.8 % at 5 m/s. U_ref of (3.68) stays at
+the case file's 10 m/s, so c and p_0 do not change with U_0.
 Results: OUT/oscillating_droplet.csv, .md and OUT/period.png.
 """
 
