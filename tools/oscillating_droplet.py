@@ -53,7 +53,7 @@ def run_point(sigma: float, args) -> dict:
             "radius": v["radius"], "time": v["time"]}
 
 
-def plot(rows: list[dict], path: Path) -> None:
+def plot(rows: list[dict], path: Path, rho_n: float) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -62,8 +62,7 @@ def plot(rows: list[dict], path: Path) -> None:
     fig, ax = plt.subplots(figsize=(4.5, 3.4))
     s = np.geomspace(min(r["sigma"] for r in rows) / 1.5, max(r["sigma"] for r in rows) * 1.5)
     radius = rows[0]["radius"]
-    rho = rows[0]["period_exact"] ** 2 * 6 * rows[0]["sigma"] / (4 * np.pi**2 * radius**3)
-    ax.loglog(s, [rayleigh_period(radius, rho, x) for x in s], "k-", lw=0.8,
+    ax.loglog(s, [rayleigh_period(radius, rho_n, x) for x in s], "k-", lw=0.8,
               label="Rayleigh (4.11)")
     ax.errorbar([r["sigma"] for r in rows], [r["period"] for r in rows],
                 yerr=[2 * r["period_std"] for r in rows], fmt="o", mfc="none", label="SPH")
@@ -96,7 +95,7 @@ def main() -> int:
                      f"{r['period_exact']:.4f} | {100 * r['period_error']:+.2f} % |")
     (args.out / "oscillating_droplet.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
-    plot(rows, args.out / "period.png")
+    plot(rows, args.out / "period.png", load(CASE, args.set)["non_wetting"]["density"])
     return 0
 
 
