@@ -72,3 +72,18 @@ def test_unknown_kernel_is_refused():
 
     with pytest.raises(ValueError, match="unknown kernel 'cubic'"):
         kernel_spec("cubic")
+
+
+def test_derivative_over_q_is_finite_and_the_limit_at_coincident_particles():
+    """Two particles on one spot (the quintic's pairing instability merges pairs) must add a
+    finite zero, not 0/0, to every pair sum: (dW~/dq)/q is -120 + 120 q^2 - 50 q^3 for the
+    quintic below q = 1 and -7 (2 + 5 q) (1 - q/2)^5 for Wendland C4, down to q = 0."""
+    from dsph.physics.kernels import shape_derivative_over_q
+
+    q = np.array([0.0, 1e-12, 1e-7, 1e-3, 0.3, 0.9])
+    exact = {"quintic": -120 + 120 * q**2 - 50 * q**3,
+             "wendland_c4": -7 * (2 + 5 * q) * (1 - q / 2) ** 5}
+    for name, spec in KERNELS.items():
+        got = np.array([shape_derivative_over_q(v, spec.kernel_id) for v in q])
+        assert np.all(np.isfinite(got))
+        assert np.allclose(got, exact[name], rtol=1e-8), name

@@ -154,3 +154,19 @@ def test_interfacial_particles_are_those_within_reach_of_the_other_fluid():
     fluid = phase[lat.mid] != 2
     assert np.array_equal(flag[fluid], gap[fluid] < lat.cut - 1e-9 * DX)
     assert flag[fluid].any() and not flag[fluid].all()
+
+
+@pytest.mark.parametrize("kernel", ["quintic", "wendland_c4"])
+def test_coincident_particles_at_an_interface_give_finite_forces(kernel):
+    """The quintic's pairing instability can put two particles on one spot; their pair adds
+    nothing, so colour gradients and forces stay what they are without the twin's own pair
+    (finite, and the flat interface still force-free)."""
+    lat = Lattice(kernel, 41)
+    twin_of = lat.inner[np.argmin(np.hypot(lat.x[lat.inner, 0], lat.x[lat.inner, 1] - DX))]
+    lat.x = np.vstack([lat.x, lat.x[twin_of]])
+    lat.nd = np.append(lat.nd, lat.nd[twin_of])
+    lat.tree = cKDTree(lat.x)
+    phase = np.where(lat.x[:, 1] > 0.25 * DX, N_PHASE, W_PHASE)
+    grad, force = lat.interfaces(phase, ss.tension_matrix(2, {(0, 1): SIGMA}))
+    assert np.all(np.isfinite(grad)) and np.all(np.isfinite(force))
+    assert np.abs(grad).max() > 0

@@ -104,9 +104,16 @@ def shape_derivative(q: float, kernel_id: int) -> float:
 
 @numba.njit(cache=True, inline="always", error_model="numpy", fastmath=FASTMATH)
 def shape_derivative_over_q(q: float, kernel_id: int) -> float:
-    """(dW~/dq) / q for q > 0: what the pair forces need (grad W = dW/dr (x_i - x_j) / r).
-    For Wendland C4 it is the polynomial -7 (2 + 5 q) s^5, with no division at all."""
+    """(dW~/dq) / q: what the pair forces need (grad W = dW/dr (x_i - x_j) / r).
+    For Wendland C4 it is the polynomial -7 (2 + 5 q) s^5, with no division at all.
+
+    The quintic's quotient tends to -120 as q -> 0, but 0 / 0 at q = 0 is NaN: two particles
+    on the same spot (the quintic's pairing instability merges pairs completely, or mirror
+    twins meet on a symmetry plane) would turn every pair sum they enter into NaN. Below
+    q = 1e-6 the quotient is taken at 1e-6, which is the limit to 1e-10 (it is
+    -120 + 120 q^2 - 50 q^3 for q < 1)."""
     if kernel_id == QUINTIC:
+        q = max(q, 1e-6)
         return shape_derivative(q, kernel_id) / q
     s = max(1.0 - 0.5 * q, 0.0)
     s2 = s * s

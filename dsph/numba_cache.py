@@ -1,0 +1,61 @@
+"""Where numba keeps the compiled kernels: one directory per state of dsph's sources.
+
+numba's `cache=True` checks only the source file of the function it compiles, not the files of
+the functions inlined into it: after an edit of `physics/kernels.py` the cached pair loops of
+`physics/surface_stress.py` would go on running the old kernel, silently. Keying the cache
+directory by a digest of every source file of the package makes any edit (or an upgrade)
+recompile everything once. The base directory is $NUMBA_CACHE_DIR if set, else
+$XDG_CACHE_HOME/dsph-numba (~/.cache/dsph-numba); digests unused for 30 days are removed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import time
+from pathlib import Path
+
+_UNUSED_DAYS = 30
+
+
+def source_digest(package_dir: Path) -> str:
+    """Digest of the names and contents of all .py files below package_dir."""
+    h = hashlib.sha256()
+    for path in sorted(package_dir.rglob("*.py")):
+        h.update(str(path.relative_to(package_dir)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def cache_base() -> Path:
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return Path(os.environ["NUMBA_CACHE_DIR"])
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg) if xdg else Path.home() / ".cache") / "dsph-numba"
+
+
+def _prune(base: Path, keep: Path) -> None:
+    cutoff = time.time() - _UNUSED_DAYS * 86400
+    for old in base.iterdir():
+        try:
+            if old != keep and old.is_dir() and old.stat().st_mtime < cutoff:
+                shutil.rmtree(old, ignore_errors=True)
+        except OSError:  # another process removed it first
+            pass
+
+
+def configure(package_dir: Path) -> Path:
+    """Point numba's cache at base / digest (before any cached function is defined)."""
+    import numba
+
+    base = cache_base()
+    path = base / source_digest(package_dir)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        os.utime(path)  # marks it used, for the pruning of other digests
+        _prune(base, path)
+    except OSError:  # unwritable: numba then falls back to its own locations
+        return path
+    numba.config.CACHE_DIR = str(path)
+    return path
