@@ -101,7 +101,7 @@ def test_sweep_point_starts_from_the_previous_point_then_continues_its_own(
 def test_capillary_rise_tool_starts_the_gap_column_at_jurins_height():
     """--start jurin fills the gap to H^eq = 2 sigma cos(theta) / ((rho_w - rho_n) g D)
     (0.01 N/m, 100 / 10 kg/m^3, g = 0.5 m/s^2, D = 10 mm: 3.849 D at 30 degrees); --start
-    flat leaves the thesis' flat start."""
+    flat leaves the thesis' flat start. The jurin start also shapes the outer menisci."""
     import capillary_rise
 
     args = Namespace(resolution=20, t_end=1.0, set=[], start="jurin")
@@ -110,6 +110,7 @@ def test_capillary_rise_tool_starts_the_gap_column_at_jurins_height():
     jurin = 2 * 0.01 * np.cos(np.radians(30.0)) / (90 * 0.5 * 0.01) / 0.01
     assert len(fill) == 1 and float(fill[0].split("=")[1]) == pytest.approx(jurin, rel=1e-12)
     assert "tension.contact_angle=30.0" in sets and "capillary_rise.resolution=20" in sets
+    assert "capillary_rise.outer_menisci=true" in sets
     args.start = "flat"
-    assert not any(s.startswith("capillary_rise.gap_fill") for s in
-                   capillary_rise.point_sets(30.0, args))
+    assert not any(s.startswith(("capillary_rise.gap_fill", "capillary_rise.outer_menisci"))
+                   for s in capillary_rise.point_sets(30.0, args))

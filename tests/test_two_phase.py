@@ -125,8 +125,12 @@ def test_capillary_rise_geometry_and_reference_height():
     plate = (init.kind == 1) & (y > 0) & (y < case.rows * case.dx)
     assert np.all((x[plate] < lo) | (x[plate] > hi))
     assert np.sum(plate & row) == 2 * case.thick  # both plates, 2 k h thick each
-    # below the plates' lower ends the fluid passes under them
+    # below the plates' lower ends the fluid passes under them, above their tops over them
     assert np.all(fluid[(y > 0) & (y < case.plate_rows * case.dx)])
+    assert np.all(fluid[(y > case.top_rows * case.dx) & (y < case.rows * case.dx)])
+    assert np.all(~fluid[(x > lo - case.thick * case.dx) & (x < lo) & (y > case.plate_rows
+                                                                          * case.dx)
+                         & (y < case.top_rows * case.dx)])
     # the reservoir is the wetting phase, the rest the non-wetting one
     res = case.res_rows * case.dx
     assert np.all(init.phase[fluid & (y < res)] == 0) and np.all(init.phase[fluid & (y > res)]
@@ -162,7 +166,11 @@ def test_capillary_rise_can_start_with_a_column_in_the_gap():
     (["body_force.acceleration=[0.0, 0.5]"], r"needs gravity along -y"),
     (["capillary_rise.reservoir=0.5"], r"need 0 < plate_bottom < reservoir < height"),
     (["capillary_rise.width=1.0"], r"the box must hold the gap and both plates"),
-    (["capillary_rise.gap_fill=6.5"], r"the column in the gap would reach the top"),
+    (["capillary_rise.gap_fill=6.5"], r"the column in the gap would reach the plates' tops"),
+    (["capillary_rise.plate_top=8.9"], r"need reservoir < plate_top <= height - 0.125 \(k h"),
+    (["capillary_rise.plate_top=6.0", "tension.contact_angle=15.0"],
+     r"equilibrium gap meniscus .* would stand above the plates' tops"),
+    (["fluid.density=5.0"], r"the wetting reservoir must be the heavier phase"),
 ])
 def test_capillary_rise_refuses_impossible_set_ups(sets, message):
     with pytest.raises(ConfigError, match=message):
@@ -196,3 +204,66 @@ def test_period_fit_recovers_a_damped_oscillation():
     assert period == pytest.approx(tau, rel=0.005)
     assert 0 < err < 0.005 * tau
     assert abs(period - tau) < 4 * err
+
+
+def test_single_plate_meniscus_solves_young_laplace_with_the_contact_angle():
+    """plate_meniscus: sigma kappa = (rho_w - rho_n) g y along the profile (curvature
+    y'' / (1 + y'^2)^(3/2) = y / l_c^2), the interface meets the plate at theta, and the
+    surface is flat far away."""
+    from dsph.cases.capillary_rise import plate_meniscus
+
+    length = 1.5e-2
+    d = np.linspace(0.0, 6 * length, 6001)
+    for theta in (15.0, 30.0, 60.0):
+        y = plate_meniscus(d, theta, length)
+        s = np.diff(y) / np.diff(d)
+        assert math.degrees(math.atan(-1 / s[0])) == pytest.approx(theta, abs=0.3)
+        yp = np.gradient(y, d)
+        ypp = np.gradient(yp, d)
+        kappa = ypp / (1 + yp**2) ** 1.5
+        inner = slice(50, -50)
+        assert np.allclose(kappa[inner], y[inner] / length**2, rtol=2e-3,
+                           atol=1e-3 * y[0] / length**2)
+        assert y[-1] < 0.01 * y[0] and np.all(np.diff(y) < 0)
+
+
+def test_capillary_rise_can_start_with_static_outer_menisci():
+    """outer_menisci = true: outside the plates the wetting phase reaches up to the reservoir
+    level plus the single-plate meniscus of the nearer outer face; the gap is unchanged."""
+    from dsph.cases.capillary_rise import capillary_length, plate_meniscus
+
+    cfg = load(ROOT / "runs/capillary_rise.toml", ["capillary_rise.resolution=8",
+                                                    "capillary_rise.outer_menisci=true"])
+    case = make_case(cfg)
+    init = case.build(0, (-1.0, 1.0), 0)
+    lo, hi = case.gap_x()
+    t = case.thick * case.dx
+    x, y = init.x[:, 0], init.x[:, 1]
+    fluid = init.kind == 0
+    res = case.res_rows * case.dx
+    length = capillary_length(0.01, 100.0, 10.0, 0.5)
+    right = fluid & (x > hi + t) & (x < hi + t + 2 * case.D)  # near the right outer face
+    rise = plate_meniscus(x[right] - hi - t, 30.0, length)
+    assert np.all(init.phase[right][y[right] < res + rise] == 0)
+    assert np.all(init.phase[right][y[right] > res + rise] == 1)
+    assert rise.max() > 0.9 * length  # at the face: l_c sqrt(2 (1 - sin 30)) = l_c
+    assert plate_meniscus(np.zeros(1), 30.0, length)[0] == pytest.approx(length, rel=1e-12)
+    in_gap = fluid & (x > lo) & (x < hi)
+    assert np.all(init.phase[in_gap & (y > res)] == 1)
+
+
+def test_free_level_is_where_the_hydrostatic_bulk_pressures_meet():
+    """Two fluids at rest under (3.69): p_a(y) from c_a^2 ln(rho) + g y = k_a. Build k_a from
+    pressures that meet at a chosen height (the exact exponential profile) and recover it."""
+    from dsph.cases.capillary_rise import free_level
+
+    g, p0 = 0.5, 50.0
+    rho0 = {"w": 100.0, "n": 10.0}
+    c2 = {"w": 2.0e3, "n": 2.0e4}
+    h0, p_at = 0.0213, 50.37  # the level and the pressure of both fluids there
+
+    def invariant(a):
+        return c2[a] * math.log(rho0[a] + (p_at - p0) / c2[a]) + g * h0
+
+    k = {a: invariant(a) for a in ("w", "n")}
+    assert free_level(k, c2, rho0, g, 0.0, 0.09) == pytest.approx(h0, abs=1e-9)  # 1 nm

@@ -6,11 +6,13 @@
 
 `--start flat` is the thesis' start (the reservoir level everywhere, the rise from rest);
 `--start jurin` fills the gap to Jurin's mean height H^eq above the reservoir
-(`[capillary_rise] gap_fill`), so the run only forms the meniscus and settles the small
-mismatch instead of rising 3-4 D and swinging about the equilibrium for seconds. Each point is
-one `dsph run` in OUT/theta<angle>; completed points are not run again. Results:
-OUT/capillary_rise.csv, .md (relative and absolute errors; the thesis reads the absolute
-error against k h) and OUT/capillary_rise.png.
+(`[capillary_rise] gap_fill`) and gives the plates' outer faces their static menisci
+(`outer_menisci`), so the run only forms the gap meniscus and settles the small mismatch
+instead of rising 3-4 D and swinging about the equilibrium for seconds. Each point is one
+`dsph run` in OUT/theta<angle>; completed points are not run again. Results:
+OUT/capillary_rise.csv, .md (relative and absolute errors of H_min above the mean far
+reservoir level, the thesis' measure, and above the equal-pressure level H_0, Jurin's
+reference; the thesis reads the absolute error against k h) and OUT/capillary_rise.png.
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ CASE = ROOT / "runs/capillary_rise.toml"
 
 def point_sets(theta: float, args) -> list[str]:
     """The --set items of one angle: resolution, contact angle, end time and, for
-    --start jurin, the gap column at Jurin's height."""
+    --start jurin, the gap column at Jurin's height and the outer menisci."""
     sets = [f"capillary_rise.resolution={args.resolution}", f"tension.contact_angle={theta!r}",
             f"time.t_end={args.t_end!r}", *args.set]
     if args.start == "jurin":
@@ -44,7 +46,7 @@ def point_sets(theta: float, args) -> list[str]:
         d = cfg["capillary_rise"]["gap"]
         h = jurin_height(cfg["tension"]["wn"], theta, cfg["fluid"]["density"],
                          cfg["non_wetting"]["density"], -cfg["body_force"]["acceleration"][1], d)
-        sets.append(f"capillary_rise.gap_fill={h / d!r}")
+        sets += [f"capillary_rise.gap_fill={h / d!r}", "capillary_rise.outer_menisci=true"]
     return sets
 
 
@@ -54,6 +56,8 @@ def run_point(theta: float, args) -> dict:
     return {"theta": theta, "resolution": v["resolution"], "h_min": v["lowest_gap_meniscus"],
             "h_min_exact": v["h_min_exact"], "h_min_error": v["h_min_error"],
             "h_min_abs_error": v["h_min_abs_error"], "jurin_height": v["jurin_height"],
+            "h_min_free": v["lowest_gap_meniscus_above_free_level"],
+            "h_min_error_free": v["h_min_error_free_level"],
             "time": v["time"]}
 
 
@@ -71,7 +75,9 @@ def plot(rows: list[dict], path: Path, gap: float) -> None:
     fig, ax = plt.subplots(figsize=(4.5, 3.4))
     ax.plot(theta, np.array(exact) / gap, "k-", lw=0.8, label="H_min^eq")
     ax.plot([r["theta"] for r in rows], [r["h_min"] / gap for r in rows], "o", mfc="none",
-            label=f"SPH, D/dx = {rows[0]['resolution']}")
+            label=f"SPH, D/dx = {rows[0]['resolution']}, above the far reservoir level")
+    ax.plot([r["theta"] for r in rows], [r["h_min_free"] / gap for r in rows], "s",
+            mfc="none", label="SPH, above the equal-pressure level H_0")
     ax.set_xlabel("contact angle [deg]")
     ax.set_ylabel("H_min / D")
     ax.legend(fontsize=7)
@@ -95,10 +101,12 @@ def main() -> int:
         rows = list(pool.map(lambda t: run_point(t, args), args.angles))
     points.write_csv(rows, args.out / "capillary_rise.csv")
     gap = load(CASE, args.set)["capillary_rise"]["gap"]
-    lines = ["| theta | H_min / D | H_min^eq / D | error | error / D |", "|---|---|---|---|---|"]
+    lines = ["| theta | H_min^eq / D | H_min / D (far level) | error | error / D | "
+             "H_min / D (H_0) | error |", "|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['theta']:g} | {r['h_min'] / gap:.3f} | {r['h_min_exact'] / gap:.3f}"
-                     f" | {100 * r['h_min_error']:+.1f} % | {r['h_min_abs_error'] / gap:+.3f} |")
+        lines.append(f"| {r['theta']:g} | {r['h_min_exact'] / gap:.3f} | {r['h_min'] / gap:.3f}"
+                     f" | {100 * r['h_min_error']:+.1f} % | {r['h_min_abs_error'] / gap:+.3f} |"
+                     f" {r['h_min_free'] / gap:.3f} | {100 * r['h_min_error_free']:+.1f} % |")
     (args.out / "capillary_rise.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     plot(rows, args.out / "capillary_rise.png", gap)

@@ -4,14 +4,24 @@ lowest point of the equilibrium gap meniscus H_min^eq.
 A box periodic along x and walled at the bottom and top; a reservoir of the wetting phase w
 (height H_res) below the non-wetting phase n; gravity -g e_y. Two vertical plates of
 thickness 2 k h (so the fluid on their two sides does not interact), inner faces D apart and
-centred in x, reach from `plate_bottom` above the floor to the top wall. With the static
+centred in x, reach from `plate_bottom` above the floor to `plate_top` below the top wall: the
+non-wetting phase must pass over them, since a quasi-incompressible fluid sealed in the gap
+above the meniscus would hold the column where it started. With the static
 contact angle theta (σ_ns - σ_ws = σ_wn cos theta, Young (2.86)):
     Jurin's height      H^eq = 2 σ_wn cos theta / ((rho_w - rho_n) g D),
     meniscus radius     R = D / (2 cos theta),
     lowest point        H_min^eq = H^eq - (R - sqrt(R^2 - D^2 / 4)) / 2,
 heights above the reservoir level H_ref. Measured as in the thesis: H_min = the lowest y of
 the non-wetting particles inside the gap, minus H_ref = the mean height of the reservoir's
-meniscus (from the wetting volume outside the plates' footprint).
+meniscus (from the wetting volume more than 2 D outside the plates).
+
+That mean is Jurin's reference only where the reservoir surface is flat; within a few capillary
+lengths l_c = sqrt(σ_wn / ((rho_w - rho_n) g)) (1.5 D here) of the plates' outer faces their
+menisci lift it. So the level at which the pressures of the two bulk fluids are equal, H_0,
+the level of a flat reservoir surface in equilibrium, is measured too: in hydrostatic
+equilibrium with the equation of state (3.69) each connected fluid keeps
+c^2 ln(rho) + g y constant, which gives p^w(y) and p^n(y) from their bulk particles (no other
+fluid within k h), and H_0 solves p^w(H_0) = p^n(H_0).
 """
 
 from __future__ import annotations
@@ -23,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.optimize import brentq
 
 from dsph.cases.base import Case, InitialParticles
 from dsph.config import ConfigError, Key, positive, register_builder_schema
@@ -47,8 +58,55 @@ SCHEMA = {
                     check=lambda v: None if v >= 0 else "must be >= 0"),
     "plate_bottom": Key("float", 1.0, "height of the plates' lower ends above the floor, in "
                         "units of D", check=positive),
+    "plate_top": Key("float", 8.0, "height of the plates' upper ends above the floor, in "
+                     "units of D: below the top wall, so that the non-wetting phase above the "
+                     "gap meniscus can flow out over the plates as the column rises",
+                     check=positive),
+    "outer_menisci": Key("bool", False, "start with the static meniscus of a single plate "
+                         "(2D Young-Laplace, contact angle theta) on each outer plate face "
+                         "instead of a flat reservoir there: false = the thesis' start; true "
+                         "with gap_fill near Jurin's height starts close to equilibrium"),
 }
 register_builder_schema("capillary_rise", SCHEMA)
+
+
+def capillary_length(sigma: float, rho_w: float, rho_n: float, g: float) -> float:
+    return math.sqrt(sigma / ((rho_w - rho_n) * g))
+
+
+def plate_meniscus(distance: np.ndarray, theta_deg: float, length: float) -> np.ndarray:
+    """Height above the far level of the static meniscus beside one vertical plate at the
+    given distances from its face: the 2D Young-Laplace solution with a flat far field,
+        d(y) = l_c [arccosh(2 l_c / y) - sqrt(4 - y^2 / l_c^2)] - d(y_0),
+    rising to y_0 = l_c sqrt(2 (1 - sin theta)) at the face (l_c the capillary length),
+    inverted by bisection (d falls monotonically with y)."""
+    def d_of(y):
+        return length * (np.arccosh(2 * length / y) - np.sqrt(4 - (y / length) ** 2))
+
+    y0 = length * math.sqrt(2 * (1 - math.sin(math.radians(theta_deg))))
+    target = np.asarray(distance, dtype=float) + d_of(y0)
+    lo = np.full(target.shape, 1e-300)
+    hi = np.full(target.shape, y0)
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        far = d_of(mid) > target  # mid is too low: the profile is higher there
+        lo = np.where(far, mid, lo)
+        hi = np.where(far, hi, mid)
+    return np.where(target <= d_of(y0), y0, 0.5 * (lo + hi))
+
+
+def free_level(k: dict[str, float], c2: dict[str, float], rho0: dict[str, float],
+               g: float, y_lo: float, y_hi: float) -> float:
+    """The height where the hydrostatic pressures of the wetting (w) and non-wetting (n)
+    bulk fluids are equal. k[a] = c_a^2 ln(rho) + g y, constant in phase a at rest, gives
+    p_a(y) = p0 + c_a^2 (exp((k_a - g y) / c_a^2) - rho0_a) by (3.69); p_w - p_n falls with y
+    (rho_w > rho_n), so its root is bracketed by far-apart heights."""
+    def jump(y):
+        return (c2["w"] * (math.exp((k["w"] - g * y) / c2["w"]) - rho0["w"])
+                - c2["n"] * (math.exp((k["n"] - g * y) / c2["n"]) - rho0["n"]))
+
+    span = y_hi - y_lo
+    return float(brentq(jump, y_lo - 10 * span, y_hi + 10 * span, xtol=1e-12 * span))
 
 
 def jurin_height(sigma: float, theta_deg: float, rho_w: float, rho_n: float, g: float,
@@ -81,6 +139,7 @@ class CapillaryRise(Case):
         self.rows = int(round(p["height"] * self.n))
         self.res_rows = int(round(p["reservoir"] * self.n))
         self.plate_rows = int(round(p["plate_bottom"] * self.n))
+        self.top_rows = int(round(p["plate_top"] * self.n))
         self.fill_rows = int(round(p["gap_fill"] * self.n))
         if self.cols < self.n + 2 * self.thick + 2 * self.nw:
             raise ConfigError(f"{cfg.source}: [capillary_rise] width: the box must hold the "
@@ -90,10 +149,18 @@ class CapillaryRise(Case):
             raise ConfigError(f"{cfg.source}: [capillary_rise] plate_bottom, reservoir, "
                               f"height: need 0 < plate_bottom < reservoir < height so that "
                               f"the plates dip into the reservoir")
-        if self.res_rows + self.fill_rows >= self.rows:
+        passage = self.thick // 2  # rows: k h, a passage over the plates for the n phase
+        if not self.res_rows < self.top_rows <= self.rows - passage:
+            raise ConfigError(f"{cfg.source}: [capillary_rise] plate_top: need reservoir < "
+                              f"plate_top <= height - {passage / self.n:.3g} (k h, a passage "
+                              f"over the plates for the non-wetting phase); got "
+                              f"plate_top = {p['plate_top']:g} with height = "
+                              f"{p['height']:g}")
+        if self.res_rows + self.fill_rows >= self.top_rows:
             raise ConfigError(f"{cfg.source}: [capillary_rise] gap_fill: the column in the "
-                              f"gap would reach the top; need reservoir + gap_fill < height "
-                              f"({p['reservoir']:g} + {p['gap_fill']:g} >= {p['height']:g})")
+                              f"gap would reach the plates' tops; need reservoir + gap_fill < "
+                              f"plate_top ({p['reservoir']:g} + {p['gap_fill']:g} >= "
+                              f"{p['plate_top']:g})")
         g = cfg["body_force"]["acceleration"]
         if not (g[0] == 0.0 and g[1] < 0.0):
             raise ConfigError(f"{cfg.source}: [body_force] acceleration: capillary rise "
@@ -109,6 +176,20 @@ class CapillaryRise(Case):
                               f"cosine; Young's equation has no contact angle for it")
         self.theta = math.degrees(math.acos(cos_theta))
         self.rho_w, self.rho_n = cfg["fluid"]["density"], cfg["non_wetting"]["density"]
+        if self.rho_w <= self.rho_n:
+            raise ConfigError(f"{cfg.source}: [fluid] density: the wetting reservoir must be "
+                              f"the heavier phase for a capillary rise (rho_w = {self.rho_w:g} "
+                              f"<= rho_n = {self.rho_n:g})")
+        # the contact lines of the equilibrium gap meniscus: H^eq + (R - sqrt(R^2 - D^2/4)) / 2
+        top = (self.res_rows / self.n
+               + (2 * self.jurin() - lowest_meniscus_point(self.sigma, self.theta, self.rho_w,
+                                                           self.rho_n, self.g, self.D)) / self.D)
+        if top * self.n >= self.top_rows:
+            raise ConfigError(f"{cfg.source}: [capillary_rise] plate_top: the equilibrium gap "
+                              f"meniscus (its contact lines at reservoir + H_max = {top:.3g} D) "
+                              f"would "
+                              f"stand above the plates' tops ({p['plate_top']:g} D); raise "
+                              f"plate_top (and height) or the contact angle")
 
     @property
     def dx(self) -> float:
@@ -134,15 +215,35 @@ class CapillaryRise(Case):
         t = self.thick * self.dx
         y = x[:, 1]
         plate = (((x[:, 0] > lo - t) & (x[:, 0] < lo)) | ((x[:, 0] > hi) & (x[:, 0] < hi + t))
-                 ) & (y > self.plate_rows * self.dx)
+                 ) & (y > self.plate_rows * self.dx) & (y < self.top_rows * self.dx)
         outside = (y < 0) | (y > self.rows * self.dx)
         kind = np.where(plate | outside, WALL, FLUID)
         in_gap = (x[:, 0] > lo) & (x[:, 0] < hi)
         column = in_gap & (y < (self.res_rows + self.fill_rows) * self.dx)
-        phase = np.where((y < self.res_rows * self.dx) | column, 0, 1)
+        surface = np.full(len(y), self.res_rows * self.dx)
+        if self.params["outer_menisci"]:
+            surface += self.outer_menisci(x[:, 0])
+        phase = np.where((y < surface) | column, 0, 1)
         zeros = np.zeros_like(x)
         return InitialParticles(ids=ids, x=x, kind=kind, u=zeros, wall_u=zeros.copy(),
                                 phase=phase)
+
+    def outer_menisci(self, x: np.ndarray) -> np.ndarray:
+        """Rise of the reservoir surface above its far level at x outside the plates: the
+        higher of the two single-plate menisci on the outer faces (periodic distances)."""
+        lo, hi = self.gap_x()
+        t = self.thick * self.dx
+        width = self.cols * self.dx
+        left = np.mod(lo - t - x, width)  # distance to the left plate's outer face
+        right = np.mod(x - hi - t, width)
+        outside = (x < lo - t) | (x > hi + t)
+        length = capillary_length(self.sigma, self.rho_w, self.rho_n, self.g)
+        rise = np.maximum(plate_meniscus(left, self.theta, length),
+                          plate_meniscus(right, self.theta, length))
+        return np.where(outside, rise, 0.0)
+
+    def jurin(self) -> float:
+        return jurin_height(self.sigma, self.theta, self.rho_w, self.rho_n, self.g, self.D)
 
     # ------------------------------------------------------------------ validation
     def exact(self) -> float:
@@ -166,7 +267,33 @@ class CapillaryRise(Case):
         s = sums_over_ranks(sim.comm, np.array([float(np.sum(wet_away))]))
         low = -max_over_ranks(sim.comm, np.array([-lowest]))[0]
         h_ref = s[0] * self.dx**2 / width_away if width_away > 0 else math.nan
-        return {"reservoir_level": h_ref, "lowest_gap_meniscus": low - h_ref}
+        h_0 = self.free_level(sim)
+        return {"reservoir_level": h_ref, "lowest_gap_meniscus": low - h_ref,
+                "free_level": h_0, "lowest_gap_meniscus_above_free_level": low - h_0}
+
+    def free_level(self, sim) -> float:
+        """H_0 from the bulk particles' hydrostatic invariants c^2 ln(rho) + g y per fluid."""
+        P = sim.particles
+        sums = sim.phase_sums(self.sigma)
+        nf = sums["fluid_rows"]
+        own = sums["fluid_index"]
+        bulk = ~sums["interfacial"]
+        phase = sums["phase"][:nf]
+        rho = P.m[own] * sums["number_density"][:nf]
+        c2 = P.c2[own]
+        inv = c2 * np.log(rho) + self.g * P.x[own, 1]
+        local = []
+        for a in (0, 1):
+            on = bulk & (phase == a)
+            local += [float(np.sum(on)), float(np.sum(inv[on])), float(np.sum(c2[on])),
+                      float(np.sum(P.rho0[own][on]))]
+        g = sums_over_ranks(sim.comm, np.array(local))
+        if g[0] == 0 or g[4] == 0:
+            return math.nan
+        k = {"w": g[1] / g[0], "n": g[5] / g[4]}
+        c2m = {"w": g[2] / g[0], "n": g[6] / g[4]}
+        rho0 = {"w": g[3] / g[0], "n": g[7] / g[4]}
+        return free_level(k, c2m, rho0, self.g, 0.0, self.rows * self.dx)
 
     def diagnostics(self, sim) -> dict[str, float]:
         return self.heights(sim)
@@ -179,6 +306,7 @@ class CapillaryRise(Case):
             "kernel": self.cfg["sph"]["kernel"], "time": sim.time, **h,
             "h_min_exact": exact, "h_min_error": h["lowest_gap_meniscus"] / exact - 1,
             "h_min_abs_error": h["lowest_gap_meniscus"] - exact,
+            "h_min_error_free_level": h["lowest_gap_meniscus_above_free_level"] / exact - 1,
             "jurin_height": jurin_height(self.sigma, self.theta, self.rho_w, self.rho_n,
                                          self.g, self.D)}
         if sim.rank == 0:
@@ -199,7 +327,10 @@ class CapillaryRise(Case):
 
         fig, ax = plt.subplots(figsize=(5, 3.6))
         ax.plot([r["time"] for r in rows], [r["lowest_gap_meniscus"] * 1e3 for r in rows],
-                label="H_min (SPH)")
+                label="H_min above the mean far reservoir level (SPH)")
+        ax.plot([r["time"] for r in rows],
+                [r["lowest_gap_meniscus_above_free_level"] * 1e3 for r in rows],
+                label="H_min above the equal-pressure level H_0 (SPH)")
         ax.axhline(summary["h_min_exact"] * 1e3, color="k", ls="--", lw=0.8,
                    label="H_min^eq")
         ax.set_xlabel("t [s]")
