@@ -642,7 +642,7 @@ class Simulation:
         reduces): per owned particle phase, number density, pressure, velocity; colour gradients
         of fluid and wall particles; the reduced interfacial force of the wn interface alone
         (3.62, 3.63) on the fluid; viscous forces summed by phase pair; which fluid particles
-        are interfacial (another fluid within k h); the owned index of each fluid row."""
+        are interfacial (another fluid within k h)."""
         self.current_fields()  # valid lists at the current positions
         num, nb, P = self.num, self._nb, self.particles
         xs, vs, nds, ps = self._pair_fields(P.x, P.u, nb)
@@ -660,7 +660,7 @@ class Simulation:
             interfacial)
         targets = np.concatenate([nb.fluid_t, nb.wall_t])
         return {"phase": nb.phases[targets], "number_density": nds[targets],
-                "interfacial": interfacial, "fluid_index": nb.own_fluid,
+                "interfacial": interfacial,
                 "pressure": ps[targets], "velocity": vs[targets], "grad": grad,
                 "force_wn": force_wn, "viscous": viscous, "fluid_rows": nf}
 

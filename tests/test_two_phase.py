@@ -252,18 +252,19 @@ def test_capillary_rise_can_start_with_static_outer_menisci():
     assert np.all(init.phase[in_gap & (y > res)] == 1)
 
 
-def test_free_level_is_where_the_hydrostatic_bulk_pressures_meet():
-    """Two fluids at rest under (3.69): p_a(y) from c_a^2 ln(rho) + g y = k_a. Build k_a from
-    pressures that meet at a chosen height (the exact exponential profile) and recover it."""
-    from dsph.cases.capillary_rise import free_level
+def test_free_level_removes_the_outer_menisci_from_the_far_reservoir_level():
+    """Started with static outer menisci on a reservoir 2.5 D deep, the far region's mean
+    wetting level stands above 25 mm by the menisci's tails, and H_0 takes them off again:
+    25 mm to within the lattice's resolution of the curved surface (dx / 4)."""
+    from types import SimpleNamespace
 
-    g, p0 = 0.5, 50.0
-    rho0 = {"w": 100.0, "n": 10.0}
-    c2 = {"w": 2.0e3, "n": 2.0e4}
-    h0, p_at = 0.0213, 50.37  # the level and the pressure of both fluids there
+    from mpi4py import MPI
 
-    def invariant(a):
-        return c2[a] * math.log(rho0[a] + (p_at - p0) / c2[a]) + g * h0
-
-    k = {a: invariant(a) for a in ("w", "n")}
-    assert free_level(k, c2, rho0, g, 0.0, 0.09) == pytest.approx(h0, abs=1e-9)  # 1 nm
+    cfg = load(ROOT / "runs/capillary_rise.toml", ["capillary_rise.resolution=20",
+                                                    "capillary_rise.outer_menisci=true"])
+    case = make_case(cfg)
+    init = case.build(0, (-1.0, 1.0), 0)
+    particles = SimpleNamespace(kind=init.kind, x=init.x, phase=init.phase)
+    h = case.heights(SimpleNamespace(particles=particles, comm=MPI.COMM_SELF))
+    assert h["reservoir_level"] > 0.025 + 1e-3  # the tails: about 2.4 mm at 30 degrees
+    assert h["free_level"] == pytest.approx(0.025, abs=case.dx / 4)

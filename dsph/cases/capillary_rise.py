@@ -15,13 +15,14 @@ heights above the reservoir level H_ref. Measured as in the thesis: H_min = the 
 the non-wetting particles inside the gap, minus H_ref = the mean height of the reservoir's
 meniscus (from the wetting volume more than 2 D outside the plates).
 
-That mean is Jurin's reference only where the reservoir surface is flat; within a few capillary
-lengths l_c = sqrt(σ_wn / ((rho_w - rho_n) g)) (1.5 D here) of the plates' outer faces their
-menisci lift it. So the level at which the pressures of the two bulk fluids are equal, H_0,
-the level of a flat reservoir surface in equilibrium, is measured too: in hydrostatic
-equilibrium with the equation of state (3.69) each connected fluid keeps
-c^2 ln(rho) + g y constant, which gives p^w(y) and p^n(y) from their bulk particles (no other
-fluid within k h), and H_0 solves p^w(H_0) = p^n(H_0).
+That mean is Jurin's reference only where the reservoir surface is flat, but the plates' outer
+faces wet too, and their menisci, a few capillary lengths l_c = sqrt(σ_wn / ((rho_w - rho_n) g))
+(1.5 D here) long, lift the surface even 2 D away from the plates (by 2.4 mm at 30 degrees in
+the 8 D box). So H_min is also given above H_0 = H_ref minus the mean, over the same far
+region, of the static single-plate menisci of both outer faces (`plate_meniscus`): the level
+of the flat surface those menisci stand on. The pressures cannot give it in practice: the
+weakly compressible fluids keep sloshing acoustically (a pressure swing of 1 Pa is 20 mm of
+hydrostatic level), far longer than the meniscus takes to settle.
 """
 
 from __future__ import annotations
@@ -33,7 +34,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.optimize import brentq
 
 from dsph.cases.base import Case, InitialParticles
 from dsph.config import ConfigError, Key, positive, register_builder_schema
@@ -93,20 +93,6 @@ def plate_meniscus(distance: np.ndarray, theta_deg: float, length: float) -> np.
         lo = np.where(far, mid, lo)
         hi = np.where(far, hi, mid)
     return np.where(target <= d_of(y0), y0, 0.5 * (lo + hi))
-
-
-def free_level(k: dict[str, float], c2: dict[str, float], rho0: dict[str, float],
-               g: float, y_lo: float, y_hi: float) -> float:
-    """The height where the hydrostatic pressures of the wetting (w) and non-wetting (n)
-    bulk fluids are equal. k[a] = c_a^2 ln(rho) + g y, constant in phase a at rest, gives
-    p_a(y) = p0 + c_a^2 (exp((k_a - g y) / c_a^2) - rho0_a) by (3.69); p_w - p_n falls with y
-    (rho_w > rho_n), so its root is bracketed by far-apart heights."""
-    def jump(y):
-        return (c2["w"] * (math.exp((k["w"] - g * y) / c2["w"]) - rho0["w"])
-                - c2["n"] * (math.exp((k["n"] - g * y) / c2["n"]) - rho0["n"]))
-
-    span = y_hi - y_lo
-    return float(brentq(jump, y_lo - 10 * span, y_hi + 10 * span, xtol=1e-12 * span))
 
 
 def jurin_height(sigma: float, theta_deg: float, rho_w: float, rho_n: float, g: float,
@@ -267,33 +253,25 @@ class CapillaryRise(Case):
         s = sums_over_ranks(sim.comm, np.array([float(np.sum(wet_away))]))
         low = -max_over_ranks(sim.comm, np.array([-lowest]))[0]
         h_ref = s[0] * self.dx**2 / width_away if width_away > 0 else math.nan
-        h_0 = self.free_level(sim)
+        h_0 = h_ref - self.far_menisci_rise()
         return {"reservoir_level": h_ref, "lowest_gap_meniscus": low - h_ref,
                 "free_level": h_0, "lowest_gap_meniscus_above_free_level": low - h_0}
 
-    def free_level(self, sim) -> float:
-        """H_0 from the bulk particles' hydrostatic invariants c^2 ln(rho) + g y per fluid."""
-        P = sim.particles
-        sums = sim.phase_sums(self.sigma)
-        nf = sums["fluid_rows"]
-        own = sums["fluid_index"]
-        bulk = ~sums["interfacial"]
-        phase = sums["phase"][:nf]
-        rho = P.m[own] * sums["number_density"][:nf]
-        c2 = P.c2[own]
-        inv = c2 * np.log(rho) + self.g * P.x[own, 1]
-        local = []
-        for a in (0, 1):
-            on = bulk & (phase == a)
-            local += [float(np.sum(on)), float(np.sum(inv[on])), float(np.sum(c2[on])),
-                      float(np.sum(P.rho0[own][on]))]
-        g = sums_over_ranks(sim.comm, np.array(local))
-        if g[0] == 0 or g[4] == 0:
-            return math.nan
-        k = {"w": g[1] / g[0], "n": g[5] / g[4]}
-        c2m = {"w": g[2] / g[0], "n": g[6] / g[4]}
-        rho0 = {"w": g[3] / g[0], "n": g[7] / g[4]}
-        return free_level(k, c2m, rho0, self.g, 0.0, self.rows * self.dx)
+    def far_region(self) -> tuple[float, float]:
+        """x range (across the periodic boundary: start > end) more than 2 D beyond the
+        plates' outer faces, where H_ref is measured."""
+        lo, hi = self.gap_x()
+        t = self.thick * self.dx
+        width = self.cols * self.dx
+        return (hi + t + 2 * self.D) % width, (lo - t - 2 * self.D) % width
+
+    def far_menisci_rise(self) -> float:
+        """Mean over the far region of the static outer menisci's rise (1000 samples)."""
+        start, end = self.far_region()
+        width = self.cols * self.dx
+        span = (end - start) % width
+        x = (start + span * (np.arange(1000) + 0.5) / 1000) % width
+        return float(np.mean(self.outer_menisci(x)))
 
     def diagnostics(self, sim) -> dict[str, float]:
         return self.heights(sim)
