@@ -229,7 +229,8 @@ def test_single_plate_meniscus_solves_young_laplace_with_the_contact_angle():
 
 def test_capillary_rise_can_start_with_static_outer_menisci():
     """outer_menisci = true: outside the plates the wetting phase reaches up to the reservoir
-    level plus the single-plate meniscus of the nearer outer face; the gap is unchanged."""
+    level plus the single-plate menisci of both outer faces (superposed); the gap is
+    unchanged."""
     from dsph.cases.capillary_rise import capillary_length, plate_meniscus
 
     cfg = load(ROOT / "runs/capillary_rise.toml", ["capillary_rise.resolution=8",
@@ -243,7 +244,9 @@ def test_capillary_rise_can_start_with_static_outer_menisci():
     res = case.res_rows * case.dx
     length = capillary_length(0.01, 100.0, 10.0, 0.5)
     right = fluid & (x > hi + t) & (x < hi + t + 2 * case.D)  # near the right outer face
-    rise = plate_meniscus(x[right] - hi - t, 30.0, length)
+    outer = case.cols * case.dx - (hi - lo + 2 * t)  # from there to the left outer face
+    d = x[right] - hi - t
+    rise = plate_meniscus(d, 30.0, length) + plate_meniscus(outer - d, 30.0, length)
     assert np.all(init.phase[right][y[right] < res + rise] == 0)
     assert np.all(init.phase[right][y[right] > res + rise] == 1)
     assert rise.max() > 0.9 * length  # at the face: l_c sqrt(2 (1 - sin 30)) = l_c
@@ -252,19 +255,27 @@ def test_capillary_rise_can_start_with_static_outer_menisci():
     assert np.all(init.phase[in_gap & (y > res)] == 1)
 
 
-def test_free_level_removes_the_outer_menisci_from_the_far_reservoir_level():
-    """Started with static outer menisci on a reservoir 2.5 D deep, the far region's mean
-    wetting level stands above 25 mm by the menisci's tails, and H_0 takes them off again:
-    25 mm to within the lattice's resolution of the curved surface (dx / 4)."""
+@pytest.mark.parametrize("theta, menisci", [(30.0, True), (60.0, True), (30.0, False)])
+def test_outer_surface_fit_finds_the_flat_level_and_the_contact_angle(theta, menisci):
+    """Built on a reservoir 2.5 D deep with the static outer menisci of theta (or flat), the
+    fit of the reservoir surface gives H_0 = 25 mm to dx / 4 and theta_outer to 1.5 degrees
+    (flat: the fit's smallest menisci, theta_outer near 90); the far region's mean level
+    stands above 25 mm by the menisci's tails."""
     from types import SimpleNamespace
 
     from mpi4py import MPI
 
-    cfg = load(ROOT / "runs/capillary_rise.toml", ["capillary_rise.resolution=20",
-                                                    "capillary_rise.outer_menisci=true"])
+    cfg = load(ROOT / "runs/capillary_rise.toml", [
+        "capillary_rise.resolution=20", f"tension.contact_angle={theta}",
+        f"capillary_rise.outer_menisci={'true' if menisci else 'false'}"])
     case = make_case(cfg)
     init = case.build(0, (-1.0, 1.0), 0)
     particles = SimpleNamespace(kind=init.kind, x=init.x, phase=init.phase)
     h = case.heights(SimpleNamespace(particles=particles, comm=MPI.COMM_SELF))
-    assert h["reservoir_level"] > 0.025 + 1e-3  # the tails: about 2.4 mm at 30 degrees
     assert h["free_level"] == pytest.approx(0.025, abs=case.dx / 4)
+    if menisci:
+        assert h["outer_contact_angle"] == pytest.approx(theta, abs=1.5)
+        assert h["reservoir_level"] > 0.025 + case.dx  # the tails
+    else:
+        assert h["outer_contact_angle"] > 85.0
+        assert h["reservoir_level"] == pytest.approx(0.025, abs=1e-12)

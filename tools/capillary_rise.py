@@ -12,7 +12,8 @@ instead of rising 3-4 D and swinging about the equilibrium for seconds. Each poi
 `dsph run` in OUT/theta<angle>; completed points are not run again. Results:
 OUT/capillary_rise.csv, .md (relative and absolute errors of H_min above the mean far
 reservoir level, the thesis' measure, and above the equal-pressure level H_0, Jurin's
-reference; the thesis reads the absolute error against k h) and OUT/capillary_rise.png.
+reference; theta_outer, the contact angle fitted to the outer menisci; the thesis reads the
+absolute error against k h) and OUT/capillary_rise.png.
 """
 
 from __future__ import annotations
@@ -58,6 +59,7 @@ def run_point(theta: float, args) -> dict:
             "h_min_abs_error": v["h_min_abs_error"], "jurin_height": v["jurin_height"],
             "h_min_free": v["lowest_gap_meniscus_above_free_level"],
             "h_min_error_free": v["h_min_error_free_level"],
+            "outer_contact_angle": v["outer_contact_angle"],
             "time": v["time"]}
 
 
@@ -102,11 +104,12 @@ def main() -> int:
     points.write_csv(rows, args.out / "capillary_rise.csv")
     gap = load(CASE, args.set)["capillary_rise"]["gap"]
     lines = ["| theta | H_min^eq / D | H_min / D (far level) | error | error / D | "
-             "H_min / D (H_0) | error |", "|---|---|---|---|---|---|---|"]
+             "H_min / D (H_0) | error | theta_outer |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['theta']:g} | {r['h_min_exact'] / gap:.3f} | {r['h_min'] / gap:.3f}"
                      f" | {100 * r['h_min_error']:+.1f} % | {r['h_min_abs_error'] / gap:+.3f} |"
-                     f" {r['h_min_free'] / gap:.3f} | {100 * r['h_min_error_free']:+.1f} % |")
+                     f" {r['h_min_free'] / gap:.3f} | {100 * r['h_min_error_free']:+.1f} % |"
+                     f" {r['outer_contact_angle']:.1f} |")
     (args.out / "capillary_rise.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     plot(rows, args.out / "capillary_rise.png", gap)

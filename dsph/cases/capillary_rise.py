@@ -18,11 +18,13 @@ meniscus (from the wetting volume more than 2 D outside the plates).
 That mean is Jurin's reference only where the reservoir surface is flat, but the plates' outer
 faces wet too, and their menisci, a few capillary lengths l_c = sqrt(σ_wn / ((rho_w - rho_n) g))
 (1.5 D here) long, lift the surface even 2 D away from the plates (by 2.4 mm at 30 degrees in
-the 8 D box). So H_min is also given above H_0 = H_ref minus the mean, over the same far
-region, of the static single-plate menisci of both outer faces (`plate_meniscus`): the level
-of the flat surface those menisci stand on. The pressures cannot give it in practice: the
-weakly compressible fluids keep sloshing acoustically (a pressure swing of 1 Pa is 20 mm of
-hydrostatic level), far longer than the meniscus takes to settle.
+the 8 D box). So H_min is also given above H_0, the level of the flat surface the outer
+menisci stand on: the reservoir surface between the plates' outer faces (its height per
+column from the wetting volume) is fitted with H_0 plus the two static single-plate menisci
+(`plate_meniscus`, superposed) of one contact angle theta_outer, which is reported too (the
+contact angle the model gives on a single wall). The pressures cannot give H_0 in practice:
+the weakly compressible fluids keep sloshing acoustically (a pressure swing of 1 Pa is 20 mm
+of hydrostatic level), far longer than the meniscus takes to settle.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.optimize import minimize_scalar
 
 from dsph.cases.base import Case, InitialParticles
 from dsph.config import ConfigError, Key, positive, register_builder_schema
@@ -214,19 +217,30 @@ class CapillaryRise(Case):
         return InitialParticles(ids=ids, x=x, kind=kind, u=zeros, wall_u=zeros.copy(),
                                 phase=phase)
 
-    def outer_menisci(self, x: np.ndarray) -> np.ndarray:
-        """Rise of the reservoir surface above its far level at x outside the plates: the
-        higher of the two single-plate menisci on the outer faces (periodic distances)."""
+    def outer_width(self) -> float:
+        """Width of the reservoir between the right plate's outer face and the left one's
+        (across the periodic boundary)."""
         lo, hi = self.gap_x()
-        t = self.thick * self.dx
-        width = self.cols * self.dx
-        left = np.mod(lo - t - x, width)  # distance to the left plate's outer face
-        right = np.mod(x - hi - t, width)
-        outside = (x < lo - t) | (x > hi + t)
+        return self.cols * self.dx - (hi - lo + 2 * self.thick * self.dx)
+
+    def outer_distance(self, x: np.ndarray) -> np.ndarray:
+        """Distance from the right plate's outer face, going right across the periodic
+        boundary to the left plate's outer face (meaningful outside the plates only)."""
+        return np.mod(x - self.gap_x()[1] - self.thick * self.dx, self.cols * self.dx)
+
+    def menisci_rise(self, s: np.ndarray, theta: float) -> np.ndarray:
+        """Rise above the flat level at outer distance s: the two outer faces' static
+        menisci superposed (their tails overlap where both are small and nearly linear)."""
         length = capillary_length(self.sigma, self.rho_w, self.rho_n, self.g)
-        rise = np.maximum(plate_meniscus(left, self.theta, length),
-                          plate_meniscus(right, self.theta, length))
-        return np.where(outside, rise, 0.0)
+        return (plate_meniscus(s, theta, length)
+                + plate_meniscus(self.outer_width() - s, theta, length))
+
+    def outer_menisci(self, x: np.ndarray) -> np.ndarray:
+        """Rise of the reservoir surface above its far level at x: the static outer menisci
+        outside the plates, 0 in the gap and in the plates."""
+        s = self.outer_distance(x)
+        outside = s < self.outer_width()
+        return np.where(outside, self.menisci_rise(np.where(outside, s, 0.0), self.theta), 0.0)
 
     def jurin(self) -> float:
         return jurin_height(self.sigma, self.theta, self.rho_w, self.rho_n, self.g, self.D)
@@ -253,25 +267,55 @@ class CapillaryRise(Case):
         s = sums_over_ranks(sim.comm, np.array([float(np.sum(wet_away))]))
         low = -max_over_ranks(sim.comm, np.array([-lowest]))[0]
         h_ref = s[0] * self.dx**2 / width_away if width_away > 0 else math.nan
-        h_0 = h_ref - self.far_menisci_rise()
+        h_0, theta_outer = self.fit_outer_surface(self.outer_surface(sim))
         return {"reservoir_level": h_ref, "lowest_gap_meniscus": low - h_ref,
-                "free_level": h_0, "lowest_gap_meniscus_above_free_level": low - h_0}
+                "free_level": h_0, "lowest_gap_meniscus_above_free_level": low - h_0,
+                "outer_contact_angle": theta_outer}
 
-    def far_region(self) -> tuple[float, float]:
-        """x range (across the periodic boundary: start > end) more than 2 D beyond the
-        plates' outer faces, where H_ref is measured."""
-        lo, hi = self.gap_x()
-        t = self.thick * self.dx
-        width = self.cols * self.dx
-        return (hi + t + 2 * self.D) % width, (lo - t - 2 * self.D) % width
+    def outer_bins(self) -> int:
+        return int(self.outer_width() // (2 * self.dx))
 
-    def far_menisci_rise(self) -> float:
-        """Mean over the far region of the static outer menisci's rise (1000 samples)."""
-        start, end = self.far_region()
-        width = self.cols * self.dx
-        span = (end - start) % width
-        x = (start + span * (np.arange(1000) + 0.5) / 1000) % width
-        return float(np.mean(self.outer_menisci(x)))
+    def outer_surface(self, sim) -> np.ndarray:
+        """Height of the reservoir surface in bins about 2 dx wide between the outer faces:
+        the wetting fraction of a bin's fluid particles times the height of the fluid (so
+        that it does not matter how many particle columns a bin happens to hold; global, one
+        reduction)."""
+        P = sim.particles
+        bins = self.outer_bins()
+        width = self.outer_width() / bins
+        s = self.outer_distance(P.x[:, 0])
+        fluid = (P.kind == FLUID) & (s < self.outer_width())
+        b = np.minimum((s / width).astype(np.int64), bins - 1)
+        counts = np.concatenate([np.bincount(b[fluid & (P.phase == 0)], minlength=bins),
+                                 np.bincount(b[fluid], minlength=bins)]).astype(float)
+        counts = sums_over_ranks(sim.comm, counts)
+        wet, total = counts[:bins], np.maximum(counts[bins:], 1.0)
+        return wet / total * self.rows * self.dx
+
+    def fit_outer_surface(self, heights: np.ndarray) -> tuple[float, float]:
+        """(H_0, theta_outer): least squares of heights = H_0 + menisci_rise(s, theta) over
+        the bins more than k h from either face (the diffuse interface and the wall there
+        blur the surface), H_0 linear, theta by a bounded scalar search."""
+        bins = heights.size
+        width = self.outer_width() / bins
+        s = (np.arange(bins) + 0.5) * width
+        reach = self.support * self.cfg["sph"]["h_over_dx"] * self.dx
+        use = (s > reach) & (s < self.outer_width() - reach)
+        # the model averaged over each bin, as the heights are (it is steep near the faces)
+        sub = s[use][:, None] + width * ((np.arange(8) + 0.5) / 8 - 0.5)
+        h = heights[use]
+
+        def model(theta):
+            return self.menisci_rise(sub.ravel(), theta).reshape(sub.shape).mean(axis=1)
+
+        def misfit(theta):
+            r = h - model(theta)
+            return float(np.sum((r - r.mean()) ** 2))
+
+        best = minimize_scalar(misfit, bounds=(1.0, 89.9), method="bounded",
+                               options={"xatol": 1e-3})
+        theta = float(best.x)
+        return float(np.mean(h - model(theta))), theta
 
     def diagnostics(self, sim) -> dict[str, float]:
         return self.heights(sim)
