@@ -279,3 +279,12 @@ def test_outer_surface_fit_finds_the_flat_level_and_the_contact_angle(theta, men
     else:
         assert h["outer_contact_angle"] > 85.0
         assert h["reservoir_level"] == pytest.approx(0.025, abs=1e-12)
+
+
+def test_late_means_average_the_last_quarter_of_the_run():
+    from dsph.cases.capillary_rise import late_means
+
+    rows = [{"time": 0.1 * k, "h": float(k)} for k in range(11)]  # t = 0 ... 1 s
+    got = late_means(rows, ("h",))
+    assert got["h_late_mean"] == pytest.approx(np.mean([8.0, 9.0, 10.0]))
+    assert got["h_late_std"] == pytest.approx(np.std([8.0, 9.0, 10.0]))

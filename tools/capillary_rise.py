@@ -10,7 +10,8 @@
 (`outer_menisci`), so the run only forms the gap meniscus and settles the small mismatch
 instead of rising 3-4 D and swinging about the equilibrium for seconds. Each point is one
 `dsph run` in OUT/theta<angle>; completed points are not run again. Results:
-OUT/capillary_rise.csv, .md (relative and absolute errors of H_min above the mean far
+OUT/capillary_rise.csv, .md (means over the last quarter of each run; relative and absolute
+errors of H_min above the mean far
 reservoir level, the thesis' measure, and above the equal-pressure level H_0, Jurin's
 reference; theta_outer, the contact angle fitted to the outer menisci; the thesis reads the
 absolute error against k h) and OUT/capillary_rise.png.
@@ -54,12 +55,16 @@ def point_sets(theta: float, args) -> list[str]:
 def run_point(theta: float, args) -> dict:
     where = points.run_point(CASE, point_sets(theta, args), args.out / f"theta{theta:g}")
     v = json.loads((where / "validation.json").read_text())
-    return {"theta": theta, "resolution": v["resolution"], "h_min": v["lowest_gap_meniscus"],
-            "h_min_exact": v["h_min_exact"], "h_min_error": v["h_min_error"],
-            "h_min_abs_error": v["h_min_abs_error"], "jurin_height": v["jurin_height"],
-            "h_min_free": v["lowest_gap_meniscus_above_free_level"],
-            "h_min_error_free": v["h_min_error_free_level"],
-            "outer_contact_angle": v["outer_contact_angle"],
+    exact = v["h_min_exact"]
+    h_min = v["lowest_gap_meniscus_late_mean"]
+    h_free = v["lowest_gap_meniscus_above_free_level_late_mean"]
+    return {"theta": theta, "resolution": v["resolution"], "h_min": h_min,
+            "h_min_std": v["lowest_gap_meniscus_late_std"], "h_min_exact": exact,
+            "h_min_error": h_min / exact - 1, "h_min_abs_error": h_min - exact,
+            "jurin_height": v["jurin_height"], "h_min_free": h_free,
+            "h_min_free_std": v["lowest_gap_meniscus_above_free_level_late_std"],
+            "h_min_error_free": h_free / exact - 1,
+            "outer_contact_angle": v["outer_contact_angle_late_mean"],
             "time": v["time"]}
 
 

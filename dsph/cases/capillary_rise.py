@@ -98,6 +98,22 @@ def plate_meniscus(distance: np.ndarray, theta_deg: float, length: float) -> np.
     return np.where(target <= d_of(y0), y0, 0.5 * (lo + hi))
 
 
+def late_means(rows: list[dict[str, float]], keys: tuple[str, ...], fraction: float = 0.25
+               ) -> dict[str, float]:
+    """Mean and standard deviation of each key over the rows of the last `fraction` of the
+    run's time (the meniscus keeps swinging a little about its equilibrium)."""
+    if not rows:
+        return {}
+    start = (1.0 - fraction) * rows[-1]["time"]
+    late = [r for r in rows if r["time"] >= start]
+    out = {}
+    for k in keys:
+        v = np.array([r[k] for r in late])
+        out[f"{k}_late_mean"] = float(np.mean(v))
+        out[f"{k}_late_std"] = float(np.std(v))
+    return out
+
+
 def jurin_height(sigma: float, theta_deg: float, rho_w: float, rho_n: float, g: float,
                  gap: float) -> float:
     return 2 * sigma * math.cos(math.radians(theta_deg)) / ((rho_w - rho_n) * g * gap)
@@ -331,17 +347,31 @@ class CapillaryRise(Case):
             "h_min_error_free_level": h["lowest_gap_meniscus_above_free_level"] / exact - 1,
             "jurin_height": jurin_height(self.sigma, self.theta, self.rho_w, self.rho_n,
                                          self.g, self.D)}
+        late = None
+        if sim.rank == 0 and (outdir / "diagnostics.csv").exists():
+            late = late_means(self._rows(outdir), ("lowest_gap_meniscus",
+                                                   "lowest_gap_meniscus_above_free_level",
+                                                   "outer_contact_angle"))
+        summary.update(sim.comm.bcast(late, root=0) or {})
+        for key, name in (("lowest_gap_meniscus", "h_min_late_error"),
+                          ("lowest_gap_meniscus_above_free_level",
+                           "h_min_late_error_free_level")):
+            if f"{key}_late_mean" in summary:
+                summary[name] = summary[f"{key}_late_mean"] / exact - 1
         if sim.rank == 0:
             (outdir / "validation.json").write_text(json.dumps(summary, indent=2) + "\n")
             self._plot(outdir, summary)
         return summary
 
+    @staticmethod
+    def _rows(outdir: Path) -> list[dict[str, float]]:
+        with open(outdir / "diagnostics.csv") as f:
+            return [{k: float(v) for k, v in r.items()} for r in csv.DictReader(f)]
+
     def _plot(self, outdir: Path, summary: dict[str, Any]) -> None:
-        path = outdir / "diagnostics.csv"
-        if not path.exists():
+        if not (outdir / "diagnostics.csv").exists():
             return
-        with open(path) as f:
-            rows = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(f)]
+        rows = self._rows(outdir)
         import matplotlib
 
         matplotlib.use("Agg")
