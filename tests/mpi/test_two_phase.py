@@ -51,6 +51,7 @@ def test_two_phase_two_ranks_match_one(name):
         sim.advance()
     many = gathered(comm, sim)
     many_m = measures(sim, case, cfg)
+    many_case = case.diagnostics(sim)  # the capillary rise's heights and surface fit
     if comm.Get_rank() == 0:
         one_case, single = setup(MPI.COMM_SELF, cfg)
         for _ in range(steps):
@@ -82,3 +83,5 @@ def test_two_phase_two_ranks_match_one(name):
                 continue
             assert many_m[key] == pytest.approx(value, rel=1e-10,
                                                 abs=1e-10 * scale[family[key]]), key
+        for key, value in one_case.diagnostics(single).items():
+            assert many_case[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
