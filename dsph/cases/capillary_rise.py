@@ -13,7 +13,7 @@ contact angle theta (σ_ns - σ_ws = σ_wn cos theta, Young (2.86)):
     lowest point        H_min^eq = H^eq - (R - sqrt(R^2 - D^2 / 4)) / 2,
 heights above the reservoir level H_ref. Measured as in the thesis: H_min = the lowest y of
 the non-wetting particles inside the gap, minus H_ref = the mean height of the reservoir's
-meniscus (from the wetting volume more than 2 D outside the plates).
+meniscus (over the region more than 2 D from the plates' outer faces).
 
 That mean is Jurin's reference only where the reservoir surface is flat, but the plates' outer
 faces wet too, and their menisci, a few capillary lengths l_c = sqrt(σ_wn / ((rho_w - rho_n) g))
@@ -267,26 +267,28 @@ class CapillaryRise(Case):
                                      self.D)
 
     def heights(self, sim) -> dict[str, float]:
-        """H_ref (reservoir level from the wetting volume away from the plates) and the lowest
-        non-wetting particle inside the gap, relative to it."""
+        """H_ref (the mean surface height more than 2 D from the plates' outer faces), H_0 and
+        theta_outer (the fit of the whole outer surface), and the lowest non-wetting particle
+        inside the gap above H_ref and above H_0."""
         P = sim.particles
-        f = P.kind == FLUID
         lo, hi = self.gap_x()
-        t = self.thick * self.dx
         x = P.x[:, 0]
-        away = f & ((x < lo - t - 2 * self.D) | (x > hi + t + 2 * self.D))
-        wet_away = away & (P.phase == 0)
-        width_away = (self.cols * self.dx) - (hi - lo + 2 * t + 4 * self.D)
-        in_gap = f & (P.phase == 1) & (x > lo) & (x < hi) & (P.x[:, 1] > self.plate_rows
-                                                              * self.dx)
+        in_gap = ((P.kind == FLUID) & (P.phase == 1) & (x > lo) & (x < hi)
+                  & (P.x[:, 1] > self.plate_rows * self.dx))
         lowest = float(np.min(P.x[in_gap, 1], initial=math.inf))
-        s = sums_over_ranks(sim.comm, np.array([float(np.sum(wet_away))]))
         low = -max_over_ranks(sim.comm, np.array([-lowest]))[0]
-        h_ref = s[0] * self.dx**2 / width_away if width_away > 0 else math.nan
-        h_0, theta_outer = self.fit_outer_surface(self.outer_surface(sim))
+        surface = self.outer_surface(sim)
+        s = self.bin_centres(surface.size)
+        far = (s > 2 * self.D) & (s < self.outer_width() - 2 * self.D)
+        h_ref = float(np.mean(surface[far])) if far.any() else math.nan
+        h_0, theta_outer = self.fit_outer_surface(surface)
         return {"reservoir_level": h_ref, "lowest_gap_meniscus": low - h_ref,
                 "free_level": h_0, "lowest_gap_meniscus_above_free_level": low - h_0,
                 "outer_contact_angle": theta_outer}
+
+    def bin_centres(self, bins: int) -> np.ndarray:
+        """Outer distances of the centres of the outer surface's bins."""
+        return (np.arange(bins) + 0.5) * self.outer_width() / bins
 
     def outer_bins(self) -> int:
         return int(self.outer_width() // (2 * self.dx))
@@ -314,7 +316,7 @@ class CapillaryRise(Case):
         blur the surface), H_0 linear, theta by a bounded scalar search."""
         bins = heights.size
         width = self.outer_width() / bins
-        s = (np.arange(bins) + 0.5) * width
+        s = self.bin_centres(bins)
         reach = self.support * self.cfg["sph"]["h_over_dx"] * self.dx
         use = (s > reach) & (s < self.outer_width() - reach)
         # the model averaged over each bin, as the heights are (it is steep near the faces)
