@@ -11,10 +11,10 @@
 instead of rising 3-4 D and swinging about the equilibrium for seconds. Each point is one
 `dsph run` in OUT/theta<angle>; completed points are not run again. Results:
 OUT/capillary_rise.csv, .md (means over the last quarter of each run; relative and absolute
-errors of H_min above the mean far
-reservoir level, the thesis' measure, and above the equal-pressure level H_0, Jurin's
-reference; theta_outer, the contact angle fitted to the outer menisci; the thesis reads the
-absolute error against k h) and OUT/capillary_rise.png.
+errors of H_min above the mean far reservoir level, the thesis' measure, and above H_0, the
+flat level under the outer menisci, Jurin's reference; theta_outer, the contact angle fitted
+to the outer menisci; the thesis reads the absolute error against k h) and
+OUT/capillary_rise.png.
 """
 
 from __future__ import annotations
@@ -84,7 +84,7 @@ def plot(rows: list[dict], path: Path, gap: float) -> None:
     ax.plot([r["theta"] for r in rows], [r["h_min"] / gap for r in rows], "o", mfc="none",
             label=f"SPH, D/dx = {rows[0]['resolution']}, above the far reservoir level")
     ax.plot([r["theta"] for r in rows], [r["h_min_free"] / gap for r in rows], "s",
-            mfc="none", label="SPH, above the equal-pressure level H_0")
+            mfc="none", label="SPH, above H_0 (flat level under the outer menisci)")
     ax.set_xlabel("contact angle [deg]")
     ax.set_ylabel("H_min / D")
     ax.legend(fontsize=7)

@@ -384,7 +384,7 @@ class CapillaryRise(Case):
                 label="H_min above the mean far reservoir level (SPH)")
         ax.plot([r["time"] for r in rows],
                 [r["lowest_gap_meniscus_above_free_level"] * 1e3 for r in rows],
-                label="H_min above the equal-pressure level H_0 (SPH)")
+                label="H_min above H_0, the flat level under the outer menisci (SPH)")
         ax.axhline(summary["h_min_exact"] * 1e3, color="k", ls="--", lw=0.8,
                    label="H_min^eq")
         ax.set_xlabel("t [s]")
