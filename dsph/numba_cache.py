@@ -45,17 +45,18 @@ def _prune(base: Path, keep: Path) -> None:
             pass
 
 
-def configure(package_dir: Path) -> Path:
-    """Point numba's cache at base / digest (before any cached function is defined)."""
+def configure(package_dir: Path) -> Path | None:
+    """Point numba's cache at base / digest (before any cached function is defined); None
+    if there is no writable place (numba then falls back to its own locations)."""
     import numba
 
-    base = cache_base()
-    path = base / source_digest(package_dir)
     try:
+        base = cache_base()  # RuntimeError: no home directory to be found
+        path = base / source_digest(package_dir)
         path.mkdir(parents=True, exist_ok=True)
         os.utime(path)  # marks it used, for the pruning of other digests
         _prune(base, path)
-    except OSError:  # unwritable: numba then falls back to its own locations
-        return path
+    except (OSError, RuntimeError):
+        return None
     numba.config.CACHE_DIR = str(path)
     return path

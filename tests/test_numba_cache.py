@@ -43,3 +43,13 @@ def test_configure_points_numba_below_the_base_and_prunes_old_unused_digests(
     assert path == base / numba_cache.source_digest(pkg) and path.is_dir()
     assert numba.config.CACHE_DIR == str(path)
     assert not stale.exists() and recent.exists()
+
+
+def test_an_unwritable_base_leaves_numba_its_own_locations(tmp_path, monkeypatch):
+    pkg = _package(tmp_path)
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(blocker / "cache"))
+    before = numba.config.CACHE_DIR
+    assert numba_cache.configure(pkg) is None
+    assert numba.config.CACHE_DIR == before
