@@ -90,7 +90,7 @@ def plate_meniscus(distance: np.ndarray, theta_deg: float, length: float) -> np.
     target = np.asarray(distance, dtype=float) + d_of(y0)
     lo = np.full(target.shape, 1e-300)
     hi = np.full(target.shape, y0)
-    for _ in range(200):
+    for _ in range(64):  # brackets y to y_0 / 2^64, far below round-off of the heights
         mid = 0.5 * (lo + hi)
         far = d_of(mid) > target  # mid is too low: the profile is higher there
         lo = np.where(far, mid, lo)
@@ -192,8 +192,7 @@ class CapillaryRise(Case):
         if top * self.n >= self.top_rows:
             raise ConfigError(f"{cfg.source}: [capillary_rise] plate_top: the equilibrium gap "
                               f"meniscus (its contact lines at reservoir + H_max = {top:.3g} D) "
-                              f"would "
-                              f"stand above the plates' tops ({p['plate_top']:g} D); raise "
+                              f"would stand above the plates' tops ({p['plate_top']:g} D); raise "
                               f"plate_top (and height) or the contact angle")
 
     @property
