@@ -2,7 +2,7 @@
 spurious currents left at equilibrium: runs runs/droplet.toml for each kernel and R/dx.
 
     .venv/bin/python tools/droplet_study.py [--resolutions 8 16 32] [--kernels wendland_c4
-        quintic] [--dim 2] [--t-end 0.3] [--jobs 2] [--out DIR] [--set KEY=VALUE ...]
+        quintic] [--dim 2] [--t-end 1.0] [--jobs 2] [--out DIR] [--set KEY=VALUE ...]
 
 Each point is one `dsph run` in OUT/<kernel>_<R/dx>; completed points are not run again.
 Results: OUT/droplet_study.csv, .md and OUT/droplet_study.png (|P_C / P_C^eq - 1| and the
@@ -69,7 +69,7 @@ def main() -> int:
     ap.add_argument("--resolutions", type=int, nargs="+", default=[8, 16, 32])
     ap.add_argument("--kernels", nargs="+", default=["wendland_c4", "quintic"])
     ap.add_argument("--dim", type=int, default=2)
-    ap.add_argument("--t-end", type=float, default=0.3)
+    ap.add_argument("--t-end", type=float, default=1.0)  # see runs/droplet.toml
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--out", type=Path, default=ROOT / "out/droplet_study")
