@@ -4,15 +4,18 @@ S_n, and plots k_r,n and k_r,w against the closed forms of Yiotis et al.
 
     .venv/bin/python tools/layered_flow.py [--ratios 0.01 0.1 10 100]
         [--saturations 0.1 0.2 ... 0.9] [--resolution 45] [--jobs 2] [--out DIR]
+        [--t-end 50]
 
 The smaller of the two viscosities is 1e-3 Pa s and the larger M or 1/M times that (inside the
 thesis' range 1e-4 ... 1e-1 Pa s): Re_max = rho U_ref 2L / min mu stays below 10. With
 1e-4 Pa s for the low-viscosity phase instead, Re_max is ~800 and the fast layer's particles
 disorder (measured, M = 0.1, 2L/dx = 45: k_r,n -28 %, profile error 18 % of the peak). Each point
-is one `dsph run` stopping at steady state in OUT/M<M>_S<S>; a completed point is not run
-again, an interrupted one continues from its checkpoint. Results: OUT/layered_flow.csv,
-OUT/layered_flow.md (errors; the thesis' acceptance band is 0.2 <= S_n <= 0.8) and
-OUT/relative_permeability.png.
+is one `dsph run` stopping at steady state (or at --t-end: at M = 0.01 the kinetic energy
+keeps a +-1 % ripple, the sliding rows' rub at p_0 = 0.01, above the 1e-4 steady
+tolerance; 1.2 s is five viscous times L^2 / nu of the core) in OUT/M<M>_S<S>; a completed
+point is not run again, an interrupted one continues from its checkpoint. Results:
+OUT/layered_flow.csv, OUT/layered_flow.md (errors; the thesis' acceptance band is
+0.2 <= S_n <= 0.8) and OUT/relative_permeability.png.
 """
 
 from __future__ import annotations
@@ -41,12 +44,12 @@ def viscosities(m: float) -> tuple[float, float]:
     return mu_w, m * mu_w
 
 
-def run_point(m: float, s_n: float, n: int, out: Path) -> dict:
+def run_point(m: float, s_n: float, n: int, out: Path, t_end: float = 50.0) -> dict:
     mu_w, mu_n = viscosities(m)
     where = points.run_point(ROOT / "runs/layered_flow.toml", [
         f"fluid.viscosity={mu_w!r}", f"non_wetting.viscosity={mu_n!r}",
         f"layered_flow.saturation_n={s_n!r}", f"layered_flow.resolution={n}",
-        "time.t_end=50.0"], out / f"M{m:g}_S{s_n:g}")
+        f"time.t_end={t_end!r}"], out / f"M{m:g}_S{s_n:g}")
     v = json.loads((where / "validation.json").read_text())
     return {"M": m, "S_n_target": s_n, "S_n": v["saturation_n"], "kr_n": v["kr_n"],
             "kr_n_exact": v["kr_n_exact"], "kr_n_error": v["kr_n_error"], "kr_w": v["kr_w"],
@@ -89,12 +92,14 @@ def main() -> int:
     ap.add_argument("--resolution", type=int, default=45)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", type=Path, default=ROOT / "out/layered_flow_matrix")
+    ap.add_argument("--t-end", type=float, default=50.0,
+                    help="end time of a point that does not reach the steady state first")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     matrix = [(m, s) for m in args.ratios for s in args.saturations]
     with ThreadPoolExecutor(args.jobs) as pool:
-        rows = list(pool.map(lambda p: run_point(p[0], p[1], args.resolution, args.out),
-                             matrix))
+        rows = list(pool.map(
+            lambda p: run_point(p[0], p[1], args.resolution, args.out, args.t_end), matrix))
     points.write_csv(rows, args.out / "layered_flow.csv")
     lines = ["| M | S_n | k_r,n | exact | error | k_r,w | exact | error |",
              "|---|---|---|---|---|---|---|---|"]
