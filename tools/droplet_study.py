@@ -53,6 +53,10 @@ def plot(rows: list[dict], path: Path) -> None:
                  label=f"P_C^sa, {kernel}")
         b.loglog(n, [r["capillary_number_spurious"] for r in pts], "o-", color=f"C{k}",
                  label=kernel)
+    resolutions = sorted({r["resolution"] for r in rows})
+    for ax in (a, b):
+        ax.set_xticks(resolutions, [str(n) for n in resolutions])
+        ax.minorticks_off()
     a.set_xlabel("R / dx")
     a.set_ylabel("|P_C / P_C^eq - 1|")
     a.legend(fontsize=7)
