@@ -68,11 +68,12 @@ def test_capillary_and_viscous_time_step_bounds():
     assert eos.viscous_limit_pair([(1000.0, 1e-3)]) == (1000.0, 1e-3)
 
 
-# measured at 2L/dx = 20: M = 10 (mu 1e-3 / 1e-2 Pa s): k_r,n -0.25 %, k_r,w +1.4 %; M = 0.1
-# (1e-2 / 1e-3): +1.5 %, +1.9 %. The thesis: within 7 % at 2L/dx = 45 for 0.2 <= S_n <= 0.8.
-# M = 0.01 (1e-1 / 1e-3) reaches a steady state only with the case file's small p_0: with the
-# thesis' 0.1 the rows of the low-viscosity core rub on each other as they slide and k_r,n
-# swings by +-20 % (see runs/layered_flow.toml).
+# measured at 2L/dx = 20 (p_0 = 0.01 max c^2 rho_0, the case file): M = 10 (mu 1e-3 / 1e-2
+# Pa s): k_r,n -0.23 %, k_r,w +1.45 %; M = 0.1 (1e-2 / 1e-3): +1.36 %, +2.06 %; M = 0.01
+# (1e-1 / 1e-3): +0.78 %, +2.45 %. The thesis: within 7 % at 2L/dx = 45 for 0.2 <= S_n <= 0.8.
+# M = 0.01 reaches a steady state only with the case file's small p_0: with the thesis' 0.1
+# the rows of the low-viscosity core rub on each other as they slide and k_r,n swings by
+# +-20 % (see runs/layered_flow.toml).
 @pytest.mark.parametrize("mu_w, mu_n", [(1e-3, 1e-2), (1e-2, 1e-3), (1e-1, 1e-3)])
 def test_layered_flow_relative_permeabilities_match_yiotis(tmp_path, mu_w, mu_n):
     cfg = load(ROOT / "runs/layered_flow.toml", [f"fluid.viscosity={mu_w}",
