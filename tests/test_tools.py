@@ -114,3 +114,41 @@ def test_capillary_rise_tool_starts_the_gap_column_at_jurins_height():
     args.start = "flat"
     assert not any(s.startswith(("capillary_rise.gap_fill", "capillary_rise.outer_menisci"))
                    for s in capillary_rise.point_sets(30.0, args))
+
+
+def _layered_point(out: Path, m: float, s_n: float, kr_n_error: float, stopped_by: str,
+                   resolution: int = 45) -> None:
+    where = out / f"M{m:g}_S{s_n:g}"
+    where.mkdir()
+    (where / "summary.json").write_text(json.dumps({"stopped_by": stopped_by}))
+    (where / "validation.json").write_text(json.dumps({
+        "saturation_n": s_n + 0.022, "kr_n": 1.0 + kr_n_error, "kr_n_exact": 1.0,
+        "kr_n_error": kr_n_error, "kr_w": 1.0, "kr_w_exact": 1.0, "kr_w_error": 0.0,
+        "profile_rms_error": 0.0, "time": 1.0, "resolution": resolution}))
+
+
+def test_layered_flow_collect_tabulates_the_completed_points_of_several_calls(tmp_path):
+    import layered_flow
+
+    _layered_point(tmp_path, 100.0, 0.8, -0.05, "end")
+    _layered_point(tmp_path, 0.01, 0.5, 0.01, "steady")
+    _layered_point(tmp_path, 0.01, 0.9, 0.30, "steady")  # outside the 0.2 ... 0.8 band
+    _layered_point(tmp_path, 10.0, 0.2, 0.50, "signal SIGTERM")  # interrupted: left out
+    rows = layered_flow.collect(tmp_path)
+    assert [(r["M"], r["S_n_target"]) for r in rows] == [(0.01, 0.5), (0.01, 0.9), (100.0, 0.8)]
+    table = layered_flow.tabulate(rows, tmp_path)
+    # the band is taken on the requested S_n, so 0.8 counts although the lattice gave 0.822
+    assert "Largest error for requested 0.2 <= S_n <= 0.8: 5.00 % (M = 100" in table
+    assert (tmp_path / "relative_permeability.png").stat().st_size > 0
+    with open(tmp_path / "layered_flow.csv") as f:
+        assert len(list(csv.DictReader(f))) == 3
+
+
+def test_layered_flow_collect_refuses_a_mix_of_resolutions(tmp_path):
+    _layered_point(tmp_path, 10.0, 0.5, 0.0, "steady", resolution=45)
+    _layered_point(tmp_path, 10.0, 0.2, 0.0, "steady", resolution=20)
+    tool = Path(__file__).resolve().parents[1] / "tools/layered_flow.py"
+    done = subprocess.run([sys.executable, str(tool), "--collect", "--out", str(tmp_path)],
+                          capture_output=True, text=True)
+    assert done.returncode != 0
+    assert "one table per resolution" in done.stderr
