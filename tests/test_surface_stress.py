@@ -170,3 +170,20 @@ def test_coincident_particles_at_an_interface_give_finite_forces(kernel):
     grad, force = lat.interfaces(phase, ss.tension_matrix(2, {(0, 1): SIGMA}))
     assert np.all(np.isfinite(grad)) and np.all(np.isfinite(force))
     assert np.abs(grad).max() > 0
+
+
+@pytest.mark.parametrize("kernel", ["quintic", "wendland_c4"])
+def test_a_wall_interface_ending_at_a_contact_line_pulls_it_with_its_tension(kernel):
+    """Solid x < 0, w below / n above y = 0, only sigma_ns: the n/s interface ends at the
+    contact line, and the tangential forces (3.62) summed over fluid and ghosts around it
+    must be sigma_ns (its line tension); the sum is taken far enough from the lattice's
+    edges that the interface's other end is outside."""
+    lat = Lattice(kernel, 70)
+    wall = -10.0 * DX  # between two lattice columns
+    phase = np.where(lat.x[:, 0] < wall, 2, np.where(lat.x[:, 1] > 0, N_PHASE, W_PHASE))
+    sigma = ss.tension_matrix(2, {(1, 2): SIGMA})
+    _, force = lat.interfaces(phase, sigma)
+    x = lat.x[lat.inner]
+    near = np.hypot(x[:, 0] - wall, x[:, 1]) < 4 * lat.cut
+    assert abs(force[near, 1].sum() / SIGMA - 1) < 0.01
+    assert abs(force[near, 0].sum()) < 1e-3 * SIGMA

@@ -1,0 +1,121 @@
+"""Where the interfacial forces (3.60)-(3.63) act at a contact line: a probe of the model on
+a fixed square lattice, no time stepping.
+
+    .venv/bin/python tools/contact_line_forces.py [--kernel quintic] [--out FILE.md]
+
+A wall of ghost particles fills x < 0 of a lattice; in the fluid a straight w/n interface
+meets the wall at the geometric angle theta (through w, w below). Two questions:
+
+1. How much of a wall interface's pull reaches the fluid? With sigma_ns alone and the w/n
+   interface normal to the wall, the n/s interface ends at the contact line and pulls it
+   along the wall with sigma_ns (per unit length). The force sums over a window around the
+   contact line are split into the fluid's share and the ghosts' share; the ghosts do not
+   move, so their share is lost to the contact line.
+2. Along the wall, which fluid columns are pulled which way at Young's balance
+   (sigma_ns - sigma_ws = sigma_wn cos theta, the interface at that same theta)? Young's
+   equation asks for zero in total; the table gives the tangential force summed per lattice
+   column (1 = next to the wall) within the window, in units of sigma_wn.
+
+Straight interfaces at theta != 90 degrees are lattice staircases, so sums at those angles
+carry a few 0.01 sigma of noise from where the staircase meets the window's edge.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from dsph.physics import surface_stress as ss  # noqa: E402
+from dsph.physics.kernels import kernel_spec  # noqa: E402
+from tests.test_surface_stress import DX, Lattice  # noqa: E402
+
+W, N, S = 0, 1, 2
+WALL_X = -20.0 * DX  # between two lattice columns
+SIDE = 90  # lattice particles per side
+
+
+def forces(kernel: str, theta: float, sigma_wn: float, sigma_ns: float, sigma_ws: float
+           ) -> tuple[Lattice, np.ndarray, np.ndarray]:
+    """Lattice, phases of its `inner` particles and their interfacial forces (3.62), reduced
+    (3.63) at the fluid."""
+    lat = Lattice(kernel, SIDE)
+    x = lat.x
+    phase = np.where(x[:, 0] < WALL_X, S, W).astype(np.int64)
+    t = math.radians(theta)
+    above = x[:, 1] > -(x[:, 0] - WALL_X) * math.cos(t) / math.sin(t)
+    phase[(phase != S) & above] = N
+    sigma = ss.tension_matrix(2, {(W, N): sigma_wn, (N, S): sigma_ns, (W, S): sigma_ws})
+    grad_mid, force = lat.interfaces(phase, sigma)
+    row = {int(i): k for k, i in enumerate(lat.mid)}
+    grad = np.ascontiguousarray(grad_mid[[row[int(i)] for i in lat.inner]])
+    ss.reduce_at_solid(force, grad, phase[lat.inner], S)
+    return lat, phase[lat.inner], force
+
+
+def in_window(lat: Lattice, radius: float) -> np.ndarray:
+    x = lat.x[lat.inner]
+    return np.hypot(x[:, 0] - WALL_X, x[:, 1]) < radius
+
+
+def wall_pull_split(kernel: str, windows: tuple[float, ...] = (4.0, 6.0)) -> list[dict]:
+    lat, phase, f = forces(kernel, 90.0, 0.0, 1.0, 0.0)
+    rows = []
+    for k in windows:
+        sel = in_window(lat, k * lat.cut)
+        fluid = float(f[sel & (phase != S), 1].sum())
+        ghosts = float(f[sel & (phase == S), 1].sum())
+        rows.append({"window": k, "fluid": fluid, "ghosts": ghosts})
+    return rows
+
+
+def column_sums(kernel: str, theta: float, columns: int = 6, window: float = 5.0
+                ) -> tuple[list[float], float]:
+    lat, phase, f = forces(kernel, theta, 1.0, math.cos(math.radians(theta)), 0.0)
+    x = lat.x[lat.inner]
+    sel = in_window(lat, window * lat.cut) & (phase != S)
+    col = np.floor((x[:, 0] - WALL_X) / DX).astype(int)
+    sums = [float(f[sel & (col == c), 1].sum()) for c in range(columns)]
+    return sums, float(f[sel, 1].sum())
+
+
+def report(kernel: str) -> str:
+    spec = kernel_spec(kernel)
+    lines = [f"Kernel {kernel}, lattice {SIDE} x {SIDE}, k h = "
+             f"{spec.support * spec.h_over_dx:.2f} dx.",
+             "", "1. The n/s interface's pull on the contact line (sigma_ns = 1, all else 0):", "",
+             "| window radius | on the fluid | on the ghosts | sum |", "|---|---|---|---|"]
+    for r in wall_pull_split(kernel):
+        lines.append(f"| {r['window']:g} k h | {r['fluid']:+.3f} | {r['ghosts']:+.3f} | "
+                     f"{r['fluid'] + r['ghosts']:+.3f} |")
+    lines += ["", "2. Tangential force per fluid column at Young's balance (units sigma_wn; + "
+              "pulls towards n, up the wall), window 5 k h:", "",
+              "| theta | col 1 | col 2 | col 3 | col 4 | col 5 | col 6 | all fluid |",
+              "|---|---|---|---|---|---|---|---|"]
+    for theta in (15.0, 30.0, 45.0, 60.0, 75.0):
+        sums, total = column_sums(kernel, theta)
+        lines.append(f"| {theta:g} | " + " | ".join(f"{s:+.3f}" for s in sums)
+                     + f" | {total:+.3f} |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--kernel", default="quintic", choices=("quintic", "wendland_c4"))
+    ap.add_argument("--out", type=Path, help="also write the tables to this file")
+    args = ap.parse_args()
+    text = report(args.kernel)
+    print(text)
+    if args.out:
+        args.out.write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
