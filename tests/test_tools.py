@@ -116,6 +116,33 @@ def test_capillary_rise_tool_starts_the_gap_column_at_jurins_height():
                    for s in capillary_rise.point_sets(30.0, args))
 
 
+
+def test_capillary_rise_status_reports_the_last_quarter_of_an_unfinished_run(tmp_path):
+    """--status reads OUT/theta<angle>/diagnostics.csv of a run still going: the mean of the
+    last quarter of its time against H_min^eq at the run's own parameters (30 degrees:
+    37.05 mm), so a column that stands 2 % above it there reads +2.0 %."""
+    import capillary_rise
+    from capillary_rise import CASE
+
+    from dsph.cases.capillary_rise import lowest_meniscus_point
+    from dsph.config import load
+
+    where = tmp_path / "theta30"
+    where.mkdir()
+    (where / "case.toml").write_text(load(CASE, ["tension.contact_angle=30.0"]).to_toml())
+    exact = lowest_meniscus_point(0.01, 30.0, 100.0, 10.0, 0.5, 0.01)
+    with open(where / "diagnostics.csv", "w") as f:
+        f.write("time,lowest_gap_meniscus_above_free_level,lowest_gap_meniscus,"
+                "outer_contact_angle\n")
+        for k in range(41):  # the first three quarters sit 10 % low, the last quarter 2 % high
+            t = 0.01 * k
+            h = exact * (1.02 if t >= 0.3 else 0.9)
+            f.write(f"{t!r},{h!r},{0.9 * exact!r},33.0\n")
+    line = capillary_rise.status(tmp_path).splitlines()[-1]
+    cells = [c.strip() for c in line.strip("|").split("|")]
+    assert cells[:4] == ["30", "40", "0.400", "no"]
+    assert cells[5] == "+2.0 %" and cells[7] == "-10.0 %" and cells[8] == "33.0"
+
 def _layered_point(out: Path, m: float, s_n: float, kr_n_error: float, stopped_by: str,
                    resolution: int = 45) -> None:
     where = out / f"M{m:g}_S{s_n:g}"

@@ -3,6 +3,7 @@
 
     .venv/bin/python tools/capillary_rise.py [--angles 15 30 45 60 75] [--resolution 40]
         [--start flat|jurin] [--t-end 3] [--jobs 2] [--out DIR] [--set KEY=VALUE ...]
+    .venv/bin/python tools/capillary_rise.py --status [--out DIR]
 
 `--start flat` is the thesis' start (the reservoir level everywhere, the rise from rest);
 `--start jurin` fills the gap to Jurin's mean height H^eq above the reservoir
@@ -14,12 +15,15 @@ OUT/capillary_rise.csv, .md (means over the last quarter of each run; relative a
 errors of H_min above the mean far reservoir level, the thesis' measure, and above H_0, the
 flat level under the outer menisci, Jurin's reference; theta_outer, the contact angle fitted
 to the outer menisci; the thesis reads the absolute error against k h) and
-OUT/capillary_rise.png.
+OUT/capillary_rise.png. `--status` runs nothing and tabulates every OUT/theta<angle> as it
+stands, finished or not, from its diagnostics.csv (the same last-quarter means, over the time
+run so far): how long runs (D/dx = 40: about 12 h of one core per angle) are getting on.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import sys
 from concurrent.futures import ThreadPoolExecutor
@@ -32,7 +36,11 @@ sys.path.insert(0, str(ROOT))
 
 import points  # noqa: E402
 
-from dsph.cases.capillary_rise import jurin_height, lowest_meniscus_point  # noqa: E402
+from dsph.cases.capillary_rise import (  # noqa: E402
+    jurin_height,
+    late_means,
+    lowest_meniscus_point,
+)
 from dsph.config import load  # noqa: E402
 
 CASE = ROOT / "runs/capillary_rise.toml"
@@ -66,6 +74,39 @@ def run_point(theta: float, args) -> dict:
             "h_min_error_free": h_free / exact - 1,
             "outer_contact_angle": v["outer_contact_angle_late_mean"],
             "time": v["time"]}
+
+
+def status(out: Path) -> str:
+    """One line per OUT/theta<angle>: time reached, last-quarter means of H_min above H_0 and
+    above the far level against H_min^eq, and of the outer contact angle."""
+    lines = ["| theta | D/dx | t [s] | done | H_min above H_0 [mm] | error | "
+             "H_min above far level [mm] | error | theta_outer |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    found = sorted(out.glob("theta*/diagnostics.csv"), key=lambda f: float(f.parent.name[5:]))
+    for diag in found:
+        where = diag.parent
+        cfg = load(where / "case.toml")
+        theta = cfg["tension"]["contact_angle"]
+        exact = lowest_meniscus_point(cfg["tension"]["wn"], theta, cfg["fluid"]["density"],
+                                      cfg["non_wetting"]["density"],
+                                      -cfg["body_force"]["acceleration"][1],
+                                      cfg["capillary_rise"]["gap"])
+        with open(diag) as f:
+            rows = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(f)]
+        if not rows:
+            continue
+        late = late_means(rows, ("lowest_gap_meniscus_above_free_level",
+                                 "lowest_gap_meniscus", "outer_contact_angle"))
+        h0 = late["lowest_gap_meniscus_above_free_level_late_mean"]
+        far = late["lowest_gap_meniscus_late_mean"]
+        lines.append(
+            f"| {theta:g} | {cfg['capillary_rise']['resolution']} | {rows[-1]['time']:.3f} | "
+            f"{'yes' if points.completed(where) else 'no'} | {1e3 * h0:.2f} +- "
+            f"{1e3 * late['lowest_gap_meniscus_above_free_level_late_std']:.2f} | "
+            f"{100 * (h0 / exact - 1):+.1f} % | {1e3 * far:.2f} | "
+            f"{100 * (far / exact - 1):+.1f} % | "
+            f"{late['outer_contact_angle_late_mean']:.1f} |")
+    return "\n".join(lines) + "\n"
 
 
 def plot(rows: list[dict], path: Path, gap: float) -> None:
@@ -102,7 +143,14 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--out", type=Path, default=ROOT / "out/capillary_rise_study")
+    ap.add_argument("--status", action="store_true",
+                    help="run nothing; tabulate every OUT/theta<angle> as it stands")
     args = ap.parse_args()
+    if args.status:
+        if not list(args.out.glob("theta*/diagnostics.csv")):
+            ap.error(f"no OUT/theta<angle>/diagnostics.csv in {args.out}")
+        print(status(args.out))
+        return 0
     args.out.mkdir(parents=True, exist_ok=True)
     with ThreadPoolExecutor(args.jobs) as pool:
         rows = list(pool.map(lambda t: run_point(t, args), args.angles))
