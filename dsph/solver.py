@@ -254,11 +254,16 @@ class Simulation:
         f = nb.own_fluid
         acc_t = np.empty((nf, d))
         state = single_phase.pack_pair_state(xs, vs, ps, nds, nb.mus, nb.kinds)
-        single_phase.accelerations(
-            nb.fluid_t, nb.nbr_start[:nf + 1], nb.nbr, state, nb.ms, num.body, num.h,
-            num.kernel_id, num.alpha, acc_t)
-        if num.tension is not None:
-            force, _ = self._interfacial_forces(nb, xs, nds, num.tension)
+        if num.tension is None:
+            single_phase.accelerations(
+                nb.fluid_t, nb.nbr_start[:nf + 1], nb.nbr, state, nb.ms, num.body, num.h,
+                num.kernel_id, num.alpha, acc_t)
+        else:
+            s0 = np.empty((nf, 3))
+            single_phase.accelerations_and_constant_gradient(
+                nb.fluid_t, nb.nbr_start[:nf + 1], nb.nbr, state, nb.ms, num.body, num.h,
+                num.kernel_id, num.alpha, acc_t, s0)
+            force, _ = self._interfacial_forces(nb, xs, nds, num.tension, s0)
             acc_t += force / P.m[f][:, None]
         acc = np.zeros((P.n, d))
         acc[f] = acc_t
@@ -309,11 +314,13 @@ class Simulation:
         return xs, vs, nds, ps
 
     def _interfacial_forces(self, nb: Neighbourhood, xs: np.ndarray, nds: np.ndarray,
-                            tension: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                            tension: np.ndarray, s0: np.ndarray | None = None
+                            ) -> tuple[np.ndarray, np.ndarray]:
         """Reduced interfacial force (3.60)-(3.63) on the owned fluid (in the order of
         nb.fluid_t) and the colour gradients of the owned fluid, then walls. The stress
         tensors of fluid and wall particles are computed by their owners and sent to the
-        ranks that hold them as halo (or periodic image)."""
+        ranks that hold them as halo (or periodic image). s0: the owned fluid's S0 sums of
+        (3.60) if the momentum pass has formed them."""
         num = self.num
         d = num.dim
         nf = nb.fluid_t.size
@@ -321,7 +328,8 @@ class Simulation:
         grad = np.empty((targets.size, num.n_phases, d))
         surface_stress.colour_gradients(targets, nb.nbr_start, nb.nbr, xs, nds, nb.phases,
                                         num.n_phases, num.solid, num.h, num.kernel_id,
-                                        num.alpha, grad)
+                                        num.alpha, np.empty((0, 3)) if s0 is None else s0,
+                                        grad)
         packed = np.empty((targets.size, surface_stress.stress_components(d)))
         surface_stress.interfacial_stress(grad, nb.phases[targets], tension, packed)
         stress = np.zeros((xs.shape[0], packed.shape[1]))

@@ -50,7 +50,8 @@ class Lattice:
         start, nbr = self.lists(self.mid)
         grad = np.zeros((self.mid.size, n_phases, 2))
         ss.colour_gradients(self.mid, start, nbr, self.x, self.nd, phase, n_phases,
-                            n_phases - 1, self.h, self.kernel_id, self.alpha, grad)
+                            n_phases - 1, self.h, self.kernel_id, self.alpha,
+                            np.empty((0, 3)), grad)
         stress = np.zeros((len(self.x), 3))
         packed = np.zeros((self.mid.size, 3))
         ss.interfacial_stress(grad, phase[self.mid], sigma, packed)

@@ -55,12 +55,19 @@ def pack_pair_state(x, v, p, nd, mu, kind):
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
-def _accelerations(targets, nbr_start, nbr, state, m, body, h, kernel_id, alpha, out):
+def _accelerations(targets, nbr_start, nbr, state, m, body, h, kernel_id, alpha, out,
+                   with_s0, s0):
     """du/dt of the fluid `targets` (cell-sorted rows of the packed `state`) into out[t, :].
+
+    With with_s0 = 1 it also leaves s0[t, :] = Σ_j (1/n_i^2 + 1/n_j^2) dW_ij/dr_ij e_ij, the
+    viscous pair weight times e_ij: the S0 sum of the colour gradient (3.60) at particles with
+    C_i = 1, which would otherwise cost a second pass over all their neighbours. with_s0 is a
+    compile-time constant, so single-phase runs compile the loop without it.
 
     Scalar accumulators (the third component switched off in 2D) keep the inner loop in
     registers."""
     kernel_id = numba.literally(kernel_id)
+    with_s0 = numba.literally(with_s0)
     dim = body.size
     three = dim == 3
     c_pn2 = 2 * dim + P_OVER_N2
@@ -82,6 +89,7 @@ def _accelerations(targets, nbr_start, nbr, state, m, body, h, kernel_id, alpha,
         f0 = 0.0
         f1 = 0.0
         f2 = 0.0
+        g0 = g1 = g2 = 0.0
         for q in range(nbr_start[t], nbr_start[t + 1]):
             j = nbr[q]
             d0 = xi0 - state[j, 0]
@@ -97,11 +105,20 @@ def _accelerations(targets, nbr_start, nbr, state, m, body, h, kernel_id, alpha,
             else:
                 mu_ij = 2.0 * mu_i * mu_j / (mu_i + mu_j)
             fp = (pi_term + state[j, c_pn2]) * dwr
-            fv = (inv_ni2 + state[j, c_in2]) * mu_ij * dwr
+            w0 = (inv_ni2 + state[j, c_in2]) * dwr
+            fv = w0 * mu_ij
             f0 += fv * (vi0 - state[j, dim]) - fp * d0
             f1 += fv * (vi1 - state[j, dim + 1]) - fp * d1
             if three:
                 f2 += fv * (vi2 - state[j, dim + 2]) - fp * d2
+            if with_s0 == 1:
+                g0 += w0 * d0
+                g1 += w0 * d1
+                g2 += w0 * d2
+        if with_s0 == 1:
+            s0[t, 0] = g0
+            s0[t, 1] = g1
+            s0[t, 2] = g2
         inv_m = 1.0 / m[i]
         out[t, 0] = f0 * inv_m + body[0]
         out[t, 1] = f1 * inv_m + body[1]
@@ -217,10 +234,26 @@ def _number_density(targets, nbr_start, nbr, x, h, kernel_id, alpha):
 @numba.njit(cache=True)
 def accelerations(targets, nbr_start, nbr, state, m, body, h, kernel_id, alpha, out):
     """du/dt of the fluid `targets` into out[t, :] (3.45, 3.55, 3.59); see _accelerations."""
+    none = np.empty((0, 3))
     if kernel_id == QUINTIC:
-        _accelerations(targets, nbr_start, nbr, state, m, body, h, QUINTIC, alpha, out)
+        _accelerations(targets, nbr_start, nbr, state, m, body, h, QUINTIC, alpha, out, 0,
+                       none)
     else:
-        _accelerations(targets, nbr_start, nbr, state, m, body, h, WENDLAND_C4, alpha, out)
+        _accelerations(targets, nbr_start, nbr, state, m, body, h, WENDLAND_C4, alpha, out,
+                       0, none)
+
+
+@numba.njit(cache=True)
+def accelerations_and_constant_gradient(targets, nbr_start, nbr, state, m, body, h,
+                                        kernel_id, alpha, out, s0):
+    """accelerations, and s0[t, :] = Σ_j (1/n_i^2 + 1/n_j^2) dW_ij/dr_ij e_ij for the colour
+    gradients (3.60) of two-phase runs; see _accelerations."""
+    if kernel_id == QUINTIC:
+        _accelerations(targets, nbr_start, nbr, state, m, body, h, QUINTIC, alpha, out, 1,
+                       s0)
+    else:
+        _accelerations(targets, nbr_start, nbr, state, m, body, h, WENDLAND_C4, alpha, out,
+                       1, s0)
 
 
 @numba.njit(cache=True)

@@ -50,7 +50,7 @@ def _pack_positions(x, nd):
 
 @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
 def _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h, kernel_id,
-                      alpha, out):
+                      alpha, s0_given, out):
     """out[t, q, :] = grad C^{p q} (3.60) at target t of phase p, for every phase q != p
     (zero for q == p).
 
@@ -62,7 +62,11 @@ def _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h,
     S0 enters only where C_i = 1 at a fluid particle, i.e. for the pairs (q, p) with q < p. The
     wetting phase (p = 0) and the solid therefore need only S_q, q != p, and skip their
     same-phase neighbours before any arithmetic: the bulk of the wetting phase, usually most
-    of the particles, then costs one phase lookup per neighbour."""
+    of the particles, then costs one phase lookup per neighbour.
+
+    s0_given[t] holds S0 of the first s0_given.shape[0] targets where the caller has it (the
+    momentum pass sums the same pair weights, single_phase.accelerations_and_constant_gradient);
+    those targets then skip their same-phase neighbours too."""
     kernel_id = numba.literally(kernel_id)
     dim = x.shape[1]
     three = dim == 3
@@ -70,10 +74,12 @@ def _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h,
     inv_h = 1.0 / h
     norm = alpha / h ** (dim + 2)
     s_q = np.zeros((n_phases, 3))
+    given = s0_given.shape[0]
     for t in range(targets.size):
         i = targets[t]
         p = phase[i]
         needs_s0 = p != 0 and p != solid
+        sum_s0 = needs_s0 and t >= given
         inv_ni2 = state[i, dim]
         xi0, xi1 = state[i, 0], state[i, 1]
         xi2 = state[i, 2] if three else 0.0
@@ -82,7 +88,7 @@ def _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h,
         for k in range(nbr_start[t], nbr_start[t + 1]):
             j = nbr[k]
             pj = phase[j]
-            if pj == p and not needs_s0:
+            if pj == p and not sum_s0:
                 continue
             d0 = xi0 - state[j, 0]
             d1 = xi1 - state[j, 1]
@@ -92,14 +98,17 @@ def _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h,
             if dwr == 0.0:
                 continue
             inv_nj2 = state[j, dim]
-            w0 = (inv_ni2 + inv_nj2) * dwr
-            a0 += w0 * d0
-            a1 += w0 * d1
-            a2 += w0 * d2
+            if sum_s0:
+                w0 = (inv_ni2 + inv_nj2) * dwr
+                a0 += w0 * d0
+                a1 += w0 * d1
+                a2 += w0 * d2
             wq = inv_nj2 * dwr
             s_q[pj, 0] += wq * d0
             s_q[pj, 1] += wq * d1
             s_q[pj, 2] += wq * d2
+        if needs_s0 and not sum_s0:
+            a0, a1, a2 = s0_given[t, 0], s0_given[t, 1], s0_given[t, 2]
         for q in range(n_phases):
             if q == p:
                 for a in range(dim):
@@ -261,14 +270,15 @@ def within_reach_of_other_fluid(targets, nbr_start, nbr, x, phase, solid, radius
 
 @numba.njit(cache=True)
 def colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h, kernel_id,
-                     alpha, out):
-    """(3.60) at the targets for all phase pairs they belong to; see _colour_gradients."""
+                     alpha, s0_given, out):
+    """(3.60) at the targets for all phase pairs they belong to; s0_given: S0 of the leading
+    targets, or an empty (0, 3) array; see _colour_gradients."""
     if kernel_id == QUINTIC:
         _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h, QUINTIC,
-                          alpha, out)
+                          alpha, s0_given, out)
     else:
         _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h,
-                          WENDLAND_C4, alpha, out)
+                          WENDLAND_C4, alpha, s0_given, out)
 
 
 @numba.njit(cache=True)
