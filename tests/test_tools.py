@@ -120,7 +120,7 @@ def test_capillary_rise_tool_starts_the_gap_column_at_jurins_height():
 def test_capillary_rise_status_reports_the_last_quarter_of_an_unfinished_run(tmp_path):
     """--status reads OUT/theta<angle>/diagnostics.csv of a run still going: the mean of the
     last quarter of its time against H_min^eq at the run's own parameters (30 degrees:
-    37.05 mm), so a column that stands 2 % above it there reads +2.0 %."""
+    37.05 mm), so a column that stands 2 % above it there reads +2.0 %, or +0.68 k h."""
     import capillary_rise
     from capillary_rise import CASE
 
@@ -141,7 +141,9 @@ def test_capillary_rise_status_reports_the_last_quarter_of_an_unfinished_run(tmp
     line = capillary_rise.status(tmp_path).splitlines()[-1]
     cells = [c.strip() for c in line.strip("|").split("|")]
     assert cells[:4] == ["30", "40", "0.400", "no"]
-    assert cells[5] == "+2.0 %" and cells[7] == "-10.0 %" and cells[8] == "33.0"
+    assert cells[5] == "+2.0 %" and cells[8] == "-10.0 %" and cells[9] == "33.0"
+    support = 3.0 * 1.45 * 0.01 / 40  # quintic k h at D/dx = 40
+    assert float(cells[6]) == pytest.approx(0.02 * exact / support, abs=0.006)
 
 def _layered_point(out: Path, m: float, s_n: float, kr_n_error: float, stopped_by: str,
                    resolution: int = 45) -> None:

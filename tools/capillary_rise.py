@@ -42,6 +42,7 @@ from dsph.cases.capillary_rise import (  # noqa: E402
     lowest_meniscus_point,
 )
 from dsph.config import load  # noqa: E402
+from dsph.physics.kernels import kernel_spec  # noqa: E402
 
 CASE = ROOT / "runs/capillary_rise.toml"
 
@@ -78,10 +79,12 @@ def run_point(theta: float, args) -> dict:
 
 def status(out: Path) -> str:
     """One line per OUT/theta<angle>: time reached, last-quarter means of H_min above H_0 and
-    above the far level against H_min^eq, and of the outer contact angle."""
-    lines = ["| theta | D/dx | t [s] | done | H_min above H_0 [mm] | error | "
+    above the far level against H_min^eq, and of the outer contact angle. The error above H_0
+    is also given in units of the kernel support k h, the thesis' measure (Fig. 4.18: about
+    one k h for D/dx > 25, whatever the angle)."""
+    lines = ["| theta | D/dx | t [s] | done | H_min above H_0 [mm] | error | error [k h] | "
              "H_min above far level [mm] | error | theta_outer |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|"]
     found = sorted(out.glob("theta*/diagnostics.csv"), key=lambda f: float(f.parent.name[5:]))
     for diag in found:
         where = diag.parent
@@ -99,11 +102,14 @@ def status(out: Path) -> str:
                                  "lowest_gap_meniscus", "outer_contact_angle"))
         h0 = late["lowest_gap_meniscus_above_free_level_late_mean"]
         far = late["lowest_gap_meniscus_late_mean"]
+        support = (kernel_spec(cfg["sph"]["kernel"]).support * cfg["sph"]["h_over_dx"]
+                   * cfg["capillary_rise"]["gap"] / cfg["capillary_rise"]["resolution"])
         lines.append(
             f"| {theta:g} | {cfg['capillary_rise']['resolution']} | {rows[-1]['time']:.3f} | "
             f"{'yes' if points.completed(where) else 'no'} | {1e3 * h0:.2f} +- "
             f"{1e3 * late['lowest_gap_meniscus_above_free_level_late_std']:.2f} | "
-            f"{100 * (h0 / exact - 1):+.1f} % | {1e3 * far:.2f} | "
+            f"{100 * (h0 / exact - 1):+.1f} % | {(h0 - exact) / support:+.2f} | "
+            f"{1e3 * far:.2f} | "
             f"{100 * (far / exact - 1):+.1f} % | "
             f"{late['outer_contact_angle_late_mean']:.1f} |")
     return "\n".join(lines) + "\n"
