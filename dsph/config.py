@@ -95,6 +95,12 @@ CORE_SCHEMA: dict[str, dict[str, Key]] = {
                              "cos(theta) by Young's equation (2.86)", optional=True,
                              check=lambda v: None if 0 <= v <= 180
                              else "must lie in [0, 180] degrees"),
+        "colour_gradient": Key("str", "symmetric", "form of the phase-indicator gradient: "
+                               "symmetric, (3.60) as printed, which also gives bulk "
+                               "particles of the phase with C = 1 the discrete gradient of a "
+                               "constant (nonzero on disordered particles); or difference, "
+                               "which leaves that term out (zero away from the interfaces, "
+                               "the same on a lattice)", choices=("symmetric", "difference")),
     },
     "body_force": {
         "acceleration": Key("floats", None, "body acceleration b [m/s^2], one entry per "

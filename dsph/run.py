@@ -105,7 +105,8 @@ def numerics(cfg: Config, derived: dict[str, float], domain: Domain) -> Numerics
         support=spec.support, body=np.array(cfg["body_force"]["acceleration"], dtype=float),
         p0=derived["p0"], dt=derived["dt"], skin=cfg["parallel"]["skin"],
         transport_pressure=derived["p_b"], n_phases=len(fluid_phases(cfg)) + 1,
-        tension=tension_matrix(cfg))
+        tension=tension_matrix(cfg),
+        colour_s0=cfg["tension"]["colour_gradient"] == "symmetric")
     if num.rehome_margin < 0.5 * num.list_skin:
         least = num.list_skin * (1 + 0.5 / 0.9) / num.cutoff
         raise ConfigError(f"{cfg.source}: [parallel] skin: {num.skin:g} leaves the halo no "

@@ -60,6 +60,7 @@ class Numerics:
     transport_pressure: float = 0.0  # p_b of the transport-velocity correction; 0: off
     n_phases: int = 2  # fluid phases and the solid (the last phase), surface_stress numbering
     tension: np.ndarray | None = None  # sigma between phases; None: no interfacial forces
+    colour_s0: bool = True  # (3.60) as printed (with S0); False: its difference form
 
     @property
     def solid(self) -> int:
@@ -254,11 +255,14 @@ class Simulation:
         f = nb.own_fluid
         acc_t = np.empty((nf, d))
         state = single_phase.pack_pair_state(xs, vs, ps, nds, nb.mus, nb.kinds)
-        if num.tension is None:
+        if num.tension is None or not num.colour_s0:
             single_phase.accelerations(
                 nb.fluid_t, nb.nbr_start[:nf + 1], nb.nbr, state, nb.ms, num.body, num.h,
                 num.kernel_id, num.alpha, acc_t)
-        else:
+        if num.tension is not None and not num.colour_s0:
+            force, _ = self._interfacial_forces(nb, xs, nds, num.tension)
+            acc_t += force / P.m[f][:, None]
+        elif num.tension is not None:
             s0 = np.empty((nf, 3))
             single_phase.accelerations_and_constant_gradient(
                 nb.fluid_t, nb.nbr_start[:nf + 1], nb.nbr, state, nb.ms, num.body, num.h,
@@ -328,8 +332,8 @@ class Simulation:
         grad = np.empty((targets.size, num.n_phases, d))
         surface_stress.colour_gradients(targets, nb.nbr_start, nb.nbr, xs, nds, nb.phases,
                                         num.n_phases, num.solid, num.h, num.kernel_id,
-                                        num.alpha, np.empty((0, 3)) if s0 is None else s0,
-                                        grad)
+                                        num.alpha, num.colour_s0,
+                                        np.empty((0, 3)) if s0 is None else s0, grad)
         packed = np.empty((targets.size, surface_stress.stress_components(d)))
         surface_stress.interfacial_stress(grad, nb.phases[targets], tension, packed)
         stress = np.zeros((xs.shape[0], packed.shape[1]))

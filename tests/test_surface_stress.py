@@ -44,13 +44,14 @@ class Lattice:
         start = np.concatenate([[0], np.cumsum([len(r) for r in rows])]).astype(np.int64)
         return start, np.concatenate(rows).astype(np.int64)
 
-    def interfaces(self, phase, sigma):
-        """Colour gradients at `mid`, interfacial forces (3.62) at `inner`."""
+    def interfaces(self, phase, sigma, with_s0=True):
+        """Colour gradients at `mid` ((3.60) as printed, or its difference form), interfacial
+        forces (3.62) at `inner`."""
         n_phases = sigma.shape[0]
         start, nbr = self.lists(self.mid)
         grad = np.zeros((self.mid.size, n_phases, 2))
         ss.colour_gradients(self.mid, start, nbr, self.x, self.nd, phase, n_phases,
-                            n_phases - 1, self.h, self.kernel_id, self.alpha,
+                            n_phases - 1, self.h, self.kernel_id, self.alpha, with_s0,
                             np.empty((0, 3)), grad)
         stress = np.zeros((len(self.x), 3))
         packed = np.zeros((self.mid.size, 3))
@@ -214,7 +215,68 @@ def test_colour_gradients_from_the_momentum_pass_s0_equal_their_own_sum(kernel):
     own, given = (np.zeros((lat.mid.size, 3, 2)) for _ in range(2))
     for s0_given, out in ((np.empty((0, 3)), own), (s0, given)):
         ss.colour_gradients(lat.mid, start, nbr, lat.x, nd, phase, 3, 2, lat.h, lat.kernel_id,
-                            lat.alpha, s0_given, out)
+                            lat.alpha, True, s0_given, out)
     assert np.abs(own[phase[lat.mid] == N_PHASE]).max() > 0  # n particles use S0
     scale = np.abs(own).max()
     assert np.abs(given - own).max() < 1e-12 * scale
+
+
+def _disordered_droplet(lat, seed=3):
+    """The lattice shaken by up to 0.2 dx, number densities uneven by 2 %, an n disc of radius
+    8 dx in w: where S0, the discrete gradient of a constant, is not zero."""
+    rng = np.random.default_rng(seed)
+    lat.x = lat.x + rng.uniform(-0.2, 0.2, lat.x.shape) * DX
+    lat.tree = cKDTree(lat.x)
+    lat.nd = lat.nd * rng.uniform(0.98, 1.02, lat.nd.size)
+    return np.where(np.hypot(lat.x[:, 0], lat.x[:, 1]) < 8 * DX, N_PHASE, W_PHASE)
+
+
+@pytest.mark.parametrize("kernel", ["quintic", "wendland_c4"])
+def test_difference_form_of_the_colour_gradient_is_zero_away_from_the_interface(kernel):
+    """(3.60) as printed gives the bulk of the phase with C = 1 (here the n disc) a delta of
+    the discrete gradient of a constant; the difference form gives exactly zero there, and
+    differs from (3.60) by exactly n_i S0 (up to the sign, which the stress (3.61) does not
+    see) at the disc's interfacial particles, and not at all on the w side."""
+    lat = Lattice(kernel, 41)
+    phase = _disordered_droplet(lat)
+    sigma = ss.tension_matrix(2, {(0, 1): SIGMA})
+    printed, _ = lat.interfaces(phase, sigma, with_s0=True)
+    difference, _ = lat.interfaces(phase, sigma, with_s0=False)
+    xm = lat.x[lat.mid]
+    r = np.hypot(xm[:, 0], xm[:, 1])
+    inside = phase[lat.mid] == N_PHASE
+    bulk = inside & (r < 8 * DX - lat.cut - 0.3 * DX)  # no w particle within k h
+    scale = np.linalg.norm(printed[:, W_PHASE], axis=1)[inside].max()
+    assert bulk.sum() > 10
+    assert np.linalg.norm(printed[bulk, W_PHASE], axis=1).max() > 1e-3 * scale
+    assert np.abs(difference[bulk]).max() == 0.0
+    w_side = phase[lat.mid] == W_PHASE
+    assert np.abs(difference[w_side] - printed[w_side]).max() < 1e-12 * scale
+    # at n particles: printed = n_i (S0 - S_w), difference = -n_i S_w
+    s0 = (printed[inside, W_PHASE] - difference[inside, W_PHASE])
+    start, nbr = lat.lists(lat.mid[inside])
+    spec = kernel_spec(kernel)
+    from dsph.physics.kernels import shape_derivative_over_q
+
+    expected = np.zeros_like(s0)
+    for t, i in enumerate(lat.mid[inside]):
+        for j in nbr[start[t]:start[t + 1]]:
+            d = lat.x[i] - lat.x[j]
+            q = np.hypot(*d) / lat.h
+            dwr = lat.alpha / lat.h**4 * shape_derivative_over_q(q, spec.kernel_id)
+            expected[t] += lat.nd[i] * (1 / lat.nd[i] ** 2 + 1 / lat.nd[j] ** 2) * dwr * d
+    assert np.abs(s0 - expected).max() < 1e-9 * scale
+
+
+@pytest.mark.parametrize("kernel", ["quintic", "wendland_c4"])
+def test_both_colour_gradient_forms_give_the_same_forces_on_a_lattice(kernel):
+    """On the undisturbed lattice S0 vanishes in the interior, so the printed (3.60) and the
+    difference form give the same interfacial forces on a circular interface."""
+    lat = Lattice(kernel, 41)
+    phase = np.where(np.hypot(lat.x[:, 0], lat.x[:, 1]) < 8 * DX, N_PHASE, W_PHASE)
+    sigma = ss.tension_matrix(2, {(0, 1): SIGMA})
+    _, printed = lat.interfaces(phase, sigma, with_s0=True)
+    _, difference = lat.interfaces(phase, sigma, with_s0=False)
+    scale = np.abs(printed).max()
+    assert scale > 0
+    assert np.abs(difference - printed).max() < 1e-9 * scale

@@ -9,7 +9,12 @@ indicator C^ab is 0 in a and 1 in b (the thesis' C^wn, C^ns, C^ws).
       grad_i C^ab = n_i Σ_j [C_i / n_i^2 + C'_j / n_j^2] dW_ij/dr_ij (x_i - x_j) / r_ij
   which, with S0 = Σ_j (1/n_i^2 + 1/n_j^2) dW_ij e_ij and S_q = Σ_{j in q} dW_ij e_ij / n_j^2,
   is n_i [C_i S0 + (1 - 2 C_i) S_q] for the other phase q of the pair (one pass for all q);
-  it vanishes at particles of neither phase;
+  it vanishes at particles of neither phase. S0 is the discrete gradient of a constant: zero
+  on a lattice, not on disordered particles, so (3.60) as printed gives every bulk particle
+  of the phase with C = 1 a small spurious delta. `[tension] colour_gradient = "difference"`
+  drops it: n_i Σ_j (C'_j - C_i) / n_j^2 dW_ij e_ij = n_i (1 - 2 C_i) S_q, the same on a
+  lattice, exactly zero wherever no particle of the other phase is in reach (the compact
+  support the thesis asks of delta), and the form (3.60) already takes at wall ghosts;
 - (2.88) delta_i^ab = |grad_i C^ab|, normal n_i^ab = grad_i C^ab / delta_i^ab;
 - (3.61) interfacial stress Π_i = Σ_ab σ^ab (I - n^ab ⊗ n^ab) delta^ab, on fluid and wall
   particles alike (so that the divergence below has full support next to walls);
@@ -50,7 +55,7 @@ def _pack_positions(x, nd):
 
 @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
 def _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h, kernel_id,
-                      alpha, s0_given, out):
+                      alpha, with_s0, s0_given, out):
     """out[t, q, :] = grad C^{p q} (3.60) at target t of phase p, for every phase q != p
     (zero for q == p).
 
@@ -66,8 +71,12 @@ def _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h,
 
     s0_given[t] holds S0 of the first s0_given.shape[0] targets where the caller has it (the
     momentum pass sums the same pair weights, single_phase.accelerations_and_constant_gradient);
-    those targets then skip their same-phase neighbours too."""
+    those targets then skip their same-phase neighbours too.
+
+    with_s0 false: the difference form (module docstring): S0 is left out at every particle,
+    as at the ghosts."""
     kernel_id = numba.literally(kernel_id)
+    with_s0 = numba.literally(with_s0)
     dim = x.shape[1]
     three = dim == 3
     state = _pack_positions(x, nd)
@@ -78,7 +87,7 @@ def _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h,
     for t in range(targets.size):
         i = targets[t]
         p = phase[i]
-        needs_s0 = p != 0 and p != solid
+        needs_s0 = with_s0 and p != 0 and p != solid
         sum_s0 = needs_s0 and t >= given
         inv_ni2 = state[i, dim]
         xi0, xi1 = state[i, 0], state[i, 1]
@@ -115,7 +124,7 @@ def _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h,
                     out[t, q, a] = 0.0
                 continue
             c_i = 0.0 if p < q else 1.0
-            c_0 = 0.0 if p == solid else c_i
+            c_0 = c_i if needs_s0 else 0.0
             out[t, q, 0] = nd[i] * (c_0 * a0 + (1.0 - 2.0 * c_i) * s_q[q, 0])
             out[t, q, 1] = nd[i] * (c_0 * a1 + (1.0 - 2.0 * c_i) * s_q[q, 1])
             if three:
@@ -270,15 +279,23 @@ def within_reach_of_other_fluid(targets, nbr_start, nbr, x, phase, solid, radius
 
 @numba.njit(cache=True)
 def colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h, kernel_id,
-                     alpha, s0_given, out):
-    """(3.60) at the targets for all phase pairs they belong to; s0_given: S0 of the leading
-    targets, or an empty (0, 3) array; see _colour_gradients."""
+                     alpha, with_s0, s0_given, out):
+    """(3.60) at the targets for all phase pairs they belong to; with_s0: (3.60) as printed,
+    else the difference form; s0_given: S0 of the leading targets, or an empty (0, 3) array;
+    see _colour_gradients."""
     if kernel_id == QUINTIC:
-        _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h, QUINTIC,
-                          alpha, s0_given, out)
+        if with_s0:
+            _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h,
+                              QUINTIC, alpha, True, s0_given, out)
+        else:
+            _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h,
+                              QUINTIC, alpha, False, s0_given, out)
+    elif with_s0:
+        _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h,
+                          WENDLAND_C4, alpha, True, s0_given, out)
     else:
         _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h,
-                          WENDLAND_C4, alpha, s0_given, out)
+                          WENDLAND_C4, alpha, False, s0_given, out)
 
 
 @numba.njit(cache=True)
