@@ -3,6 +3,7 @@ fixed number of steps.
 
     .venv/bin/python tools/bench.py [--repeat 3] [--case 2d|3d|2d-two-phase|all]
     .venv/bin/python tools/bench.py --two-phase-ratio    # two-phase / single-phase speed
+    .venv/bin/python tools/bench.py --colour-gradient-ratio  # difference / symmetric (3.60)
     mpiexec -n 2 .venv/bin/python tools/bench.py
     mpiexec -n 2 .venv/bin/python tools/bench.py --scaling
     mpiexec -n 2 .venv/bin/python tools/bench.py --costs
@@ -51,22 +52,22 @@ CASES = {
 }
 
 
-def two_phase_config():
+def two_phase_config(colour_gradient: str = "symmetric"):
     return resolve({
         "case": {"builder": "droplet", "dim": 2, "name": "bench-2d-two-phase"},
         "droplet": {"radius": 5.641895835477563e-4, "resolution":
                     CASES["2d-two-phase"]["resolution"], "box": 4.0, "shape": "circle"},
         "fluid": {"density": 1000.0, "viscosity": 1e-3},
         "non_wetting": {"density": 1000.0, "viscosity": 1e-3},
-        "tension": {"wn": 0.01},
+        "tension": {"wn": 0.01, "colour_gradient": colour_gradient},
         "sph": {"kernel": "wendland_c4", "background_pressure": 0.5},
         "time": {"t_end": 1.0},
     }, source="bench-2d-two-phase")
 
 
-def case_config(name: str):
+def case_config(name: str, colour_gradient: str = "symmetric"):
     if name == "2d-two-phase":
-        return two_phase_config()
+        return two_phase_config(colour_gradient)
     c = CASES[name]
     dim = len(c["cells"])
     return resolve({
@@ -79,8 +80,8 @@ def case_config(name: str):
     }, source=f"bench-{name}")
 
 
-def bench(comm: MPI.Comm, name: str) -> dict[str, float]:
-    cfg = case_config(name)
+def bench(comm: MPI.Comm, name: str, colour_gradient: str = "symmetric") -> dict[str, float]:
+    cfg = case_config(name, colour_gradient)
     _, sim = setup(comm, cfg)
     n_total = sim.global_count()
     for _ in range(2):  # compile and warm caches
@@ -267,6 +268,26 @@ def two_phase_ratio(comm: MPI.Comm, repeat: int) -> None:
               flush=True)
 
 
+def colour_gradient_ratio(comm: MPI.Comm, repeat: int) -> None:
+    """The two-phase case with (3.60) in its difference form against (3.60) as printed, pairs
+    of runs back to back."""
+    ratios = []
+    for i in range(repeat):
+        printed = bench(comm, "2d-two-phase", "symmetric")
+        difference = bench(comm, "2d-two-phase", "difference")
+        ratio = (difference["particle_steps_per_s_per_core"]
+                 / printed["particle_steps_per_s_per_core"])
+        ratios.append(ratio)
+        if comm.Get_rank() == 0:
+            print(f"pair {i}: ranks={printed['ranks']} symmetric "
+                  f"{printed['particle_steps_per_s_per_core']:.3e} difference "
+                  f"{difference['particle_steps_per_s_per_core']:.3e} particle-steps/s/core, "
+                  f"ratio {ratio:.3f}", flush=True)
+    if comm.Get_rank() == 0:
+        print(f"difference / symmetric median speed ratio: {statistics.median(ratios):.3f}",
+              flush=True)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeat", type=int, default=3)
@@ -274,6 +295,9 @@ def main() -> int:
     ap.add_argument("--two-phase-ratio", action="store_true",
                     help="alternate the 2d single-phase and the 2d two-phase case and print "
                     "the ratio of their particle-steps per second per core")
+    ap.add_argument("--colour-gradient-ratio", action="store_true",
+                    help="alternate the 2d two-phase case with the two forms of (3.60) and "
+                    "print the ratio of their speeds")
     ap.add_argument("--scaling", action="store_true",
                     help="alternate 1-rank and all-rank runs and print the speed-up")
     ap.add_argument("--costs", action="store_true",
@@ -288,6 +312,9 @@ def main() -> int:
         return 0
     if args.two_phase_ratio:
         two_phase_ratio(comm, args.repeat)
+        return 0
+    if args.colour_gradient_ratio:
+        colour_gradient_ratio(comm, args.repeat)
         return 0
     names = list(CASES) if args.case == "all" else [args.case]
     for name in names:
