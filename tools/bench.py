@@ -30,6 +30,7 @@ import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -249,43 +250,37 @@ def rebalance_cost(comm: MPI.Comm, steps: int = 300) -> None:
               f"{worst:.3f}", flush=True)
 
 
-def two_phase_ratio(comm: MPI.Comm, repeat: int) -> None:
-    """Two-phase against single-phase speed, pairs of runs back to back (a ratio within one
-    pair is what a drifting shared machine still allows to compare)."""
+def speed_ratio(comm: MPI.Comm, repeat: int, what: str,
+                first: tuple[str, Callable[[], dict[str, float]]],
+                second: tuple[str, Callable[[], dict[str, float]]]) -> None:
+    """second / first in particle-steps per second per core, pairs of runs back to back (a
+    ratio within one pair is what a drifting shared machine still allows to compare)."""
     ratios = []
     for i in range(repeat):
-        one = bench(comm, "2d")
-        two = bench(comm, "2d-two-phase")
-        ratio = two["particle_steps_per_s_per_core"] / one["particle_steps_per_s_per_core"]
+        a, b = first[1](), second[1]()
+        ratio = b["particle_steps_per_s_per_core"] / a["particle_steps_per_s_per_core"]
         ratios.append(ratio)
         if comm.Get_rank() == 0:
-            print(f"pair {i}: ranks={one['ranks']} single-phase "
-                  f"{one['particle_steps_per_s_per_core']:.3e} two-phase "
-                  f"{two['particle_steps_per_s_per_core']:.3e} particle-steps/s/core, "
+            print(f"pair {i}: ranks={a['ranks']} {first[0]} "
+                  f"{a['particle_steps_per_s_per_core']:.3e} {second[0]} "
+                  f"{b['particle_steps_per_s_per_core']:.3e} particle-steps/s/core, "
                   f"ratio {ratio:.3f}", flush=True)
     if comm.Get_rank() == 0:
-        print(f"two-phase / single-phase median ratio: {statistics.median(ratios):.3f}",
-              flush=True)
+        print(f"{what} median ratio: {statistics.median(ratios):.3f}", flush=True)
+
+
+def two_phase_ratio(comm: MPI.Comm, repeat: int) -> None:
+    """Two-phase against single-phase speed."""
+    speed_ratio(comm, repeat, "two-phase / single-phase",
+                ("single-phase", lambda: bench(comm, "2d")),
+                ("two-phase", lambda: bench(comm, "2d-two-phase")))
 
 
 def colour_gradient_ratio(comm: MPI.Comm, repeat: int) -> None:
-    """The two-phase case with (3.60) in its difference form against (3.60) as printed, pairs
-    of runs back to back."""
-    ratios = []
-    for i in range(repeat):
-        printed = bench(comm, "2d-two-phase", "symmetric")
-        difference = bench(comm, "2d-two-phase", "difference")
-        ratio = (difference["particle_steps_per_s_per_core"]
-                 / printed["particle_steps_per_s_per_core"])
-        ratios.append(ratio)
-        if comm.Get_rank() == 0:
-            print(f"pair {i}: ranks={printed['ranks']} symmetric "
-                  f"{printed['particle_steps_per_s_per_core']:.3e} difference "
-                  f"{difference['particle_steps_per_s_per_core']:.3e} particle-steps/s/core, "
-                  f"ratio {ratio:.3f}", flush=True)
-    if comm.Get_rank() == 0:
-        print(f"difference / symmetric median speed ratio: {statistics.median(ratios):.3f}",
-              flush=True)
+    """The two-phase case with (3.60) in its difference form against (3.60) as printed."""
+    speed_ratio(comm, repeat, "difference / symmetric",
+                ("symmetric", lambda: bench(comm, "2d-two-phase", "symmetric")),
+                ("difference", lambda: bench(comm, "2d-two-phase", "difference")))
 
 
 def main() -> int:
