@@ -255,18 +255,17 @@ class Simulation:
         f = nb.own_fluid
         acc_t = np.empty((nf, d))
         state = single_phase.pack_pair_state(xs, vs, ps, nds, nb.mus, nb.kinds)
-        if num.tension is None or not num.colour_s0:
-            single_phase.accelerations(
-                nb.fluid_t, nb.nbr_start[:nf + 1], nb.nbr, state, nb.ms, num.body, num.h,
-                num.kernel_id, num.alpha, acc_t)
-        if num.tension is not None and not num.colour_s0:
-            force, _ = self._interfacial_forces(nb, xs, nds, num.tension)
-            acc_t += force / P.m[f][:, None]
-        elif num.tension is not None:
+        s0 = None  # S0 of (3.60) as printed, summed by the momentum pass
+        if num.tension is not None and num.colour_s0:
             s0 = np.empty((nf, 3))
             single_phase.accelerations_and_constant_gradient(
                 nb.fluid_t, nb.nbr_start[:nf + 1], nb.nbr, state, nb.ms, num.body, num.h,
                 num.kernel_id, num.alpha, acc_t, s0)
+        else:
+            single_phase.accelerations(
+                nb.fluid_t, nb.nbr_start[:nf + 1], nb.nbr, state, nb.ms, num.body, num.h,
+                num.kernel_id, num.alpha, acc_t)
+        if num.tension is not None:
             force, _ = self._interfacial_forces(nb, xs, nds, num.tension, s0)
             acc_t += force / P.m[f][:, None]
         acc = np.zeros((P.n, d))

@@ -292,3 +292,40 @@ def test_late_means_average_the_last_quarter_of_the_run():
     got = late_means(rows, ("h",))
     assert got["h_late_mean"] == pytest.approx(np.mean([8.0, 9.0, 10.0]))
     assert got["h_late_std"] == pytest.approx(np.std([8.0, 9.0, 10.0]))
+
+
+
+def test_difference_form_leaves_the_bulk_of_a_shaken_droplet_without_interfacial_force():
+    """[tension] colour_gradient = "difference" through the solver: on a droplet whose
+    particles are shaken by up to 0.1 dx, fluid particles with no particle of the other fluid
+    within 2 k h feel exactly no interfacial force (3.62); with (3.60) as printed the
+    non-wetting ones do (the gradient of a constant, S0, gives them a stress)."""
+    from scipy.spatial import cKDTree
+
+    from dsph.particles import FLUID
+    from dsph.run import setup
+
+    def interfacial_force(sets):
+        cfg = load(ROOT / "runs/droplet.toml", ["droplet.resolution=12", "droplet.shape=circle",
+                                                 *sets])
+        _, sim = setup(MPI.COMM_SELF, cfg)
+        P = sim.particles
+        fluid = P.kind == FLUID
+        shake = np.random.default_rng(7).uniform(-0.1, 0.1, P.x.shape) * sim.num.dx
+        P.arrays["x"] = np.where(fluid[:, None], P.x + shake, P.x)
+        force = sim.phase_sums(cfg["tension"]["wn"])["force_wn"]  # owned fluid, in P order
+        x, phase = P.x[fluid], P.phase[fluid]
+        far = np.zeros(len(x), dtype=bool)
+        for p in (0, 1):
+            d, _ = cKDTree(x[phase != p]).query(x[phase == p])
+            far[np.flatnonzero(phase == p)[d > 2 * sim.num.cutoff]] = True
+        return force, far, phase
+
+    difference, far, phase = interfacial_force(["tension.colour_gradient=difference"])
+    printed, _, _ = interfacial_force([])
+    bulk_n = far & (phase == 1)
+    assert bulk_n.sum() > 10 and (far & (phase == 0)).sum() > 10
+    scale = np.abs(printed).max()
+    assert scale > 0
+    assert np.abs(difference[far]).max() == 0.0
+    assert np.abs(printed[bulk_n]).max() > 1e-4 * scale
