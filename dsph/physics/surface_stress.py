@@ -76,7 +76,6 @@ def _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h,
     with_s0 false: the difference form (module docstring): S0 is left out at every particle,
     as at the ghosts."""
     kernel_id = numba.literally(kernel_id)
-    with_s0 = numba.literally(with_s0)
     dim = x.shape[1]
     three = dim == 3
     state = _pack_positions(x, nd)
@@ -284,18 +283,11 @@ def colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h, 
     else the difference form; s0_given: S0 of the leading targets, or an empty (0, 3) array;
     see _colour_gradients."""
     if kernel_id == QUINTIC:
-        if with_s0:
-            _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h,
-                              QUINTIC, alpha, True, s0_given, out)
-        else:
-            _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h,
-                              QUINTIC, alpha, False, s0_given, out)
-    elif with_s0:
-        _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h,
-                          WENDLAND_C4, alpha, True, s0_given, out)
+        _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h, QUINTIC,
+                          alpha, with_s0, s0_given, out)
     else:
         _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h,
-                          WENDLAND_C4, alpha, False, s0_given, out)
+                          WENDLAND_C4, alpha, with_s0, s0_given, out)
 
 
 @numba.njit(cache=True)
