@@ -1,11 +1,15 @@
 """Case files: TOML -> a validated, fully resolved case description.
 
-A case file has fixed sections (``case``, ``fluid``, ``non_wetting``, ``tension``,
-``body_force``, ``sph``, ``time``, ``output``, ``parallel``, ...) and one section named after
-its builder (``[poiseuille]``, ``[cavity]``, ...) whose keys the builder declares. Every key
-has a type, a default and a rule; anything else (a misspelled key, a wrong type, an impossible
-value) raises :class:`ConfigError` naming the key and what is allowed, before any particle
-exists.
+A case file has the sections of :data:`dsph.schema.CORE_SCHEMA` (``case``, ``fluid``,
+``body_force``, ``sph``, ``time``, ``output``, ``parallel``, ...), the optional ones its builder
+declares (``non_wetting`` and ``tension`` for two-phase builders) and one section named after
+its builder (``[poiseuille]``, ``[cavity]``, ...) whose keys the builder class declares
+(``Case.SCHEMA``). Every key has a type, a default and a rule; anything else (a misspelled key,
+a wrong type, an impossible value, a section the builder does not read) raises
+:class:`ConfigError` naming the key and what is allowed, before any particle exists.
+
+Imports point one way: ``dsph.schema`` (leaf) <- ``dsph.cases`` (the builders and their
+registry ``BUILDERS``) <- this module. No builder imports this module.
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ import copy
 import difflib
 import math
 import sys
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,160 +28,12 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
+from dsph.cases import BUILDERS
+from dsph.physics.kernels import kernel_spec
+from dsph.schema import CORE_SCHEMA, OPTIONAL_SECTIONS, REQUIRED, ConfigError, Key
 
-class ConfigError(ValueError):
-    """A case description that cannot be run. The message says which key and what to do."""
-
-
-REQUIRED = object()
-
-
-@dataclass(frozen=True)
-class Key:
-    """One case-file key: its type, default, rule, and the sentence that documents it."""
-
-    kind: str  # "float", "int", "str", "bool", "floats" (list of numbers)
-    default: Any
-    doc: str
-    choices: tuple[str, ...] | None = None
-    check: Callable[[Any], str | None] | None = None  # returns a complaint or None
-    optional: bool = False  # default None allowed (key may stay unset)
-
-
-def positive(v: Any) -> str | None:
-    return None if v > 0 else "must be > 0"
-
-
-def non_negative(v: Any) -> str | None:
-    return None if v >= 0 else "must be >= 0"
-
-
-def fraction(v: Any) -> str | None:
-    return None if 0 < v < 1 else "must lie strictly between 0 and 1"
-
-
-def unit_interval(v: Any) -> str | None:
-    return None if 0 < v <= 1 else "must lie in (0, 1]"
-
-
-BUILDERS = ("poiseuille", "cavity", "periodic_box", "sphere_packing", "fibres", "image",
-            "plane_channel", "droplet", "layered_flow", "capillary_rise")
-
-CORE_SCHEMA: dict[str, dict[str, Key]] = {
-    "case": {
-        "builder": Key("str", REQUIRED, "which geometry and initial state to build",
-                       choices=BUILDERS),
-        "name": Key("str", "", "free text naming the run (written to outputs)"),
-        "dim": Key("int", 2, "spatial dimension", check=lambda v: None if v in (2, 3)
-                   else "must be 2 or 3"),
-    },
-    "fluid": {
-        "density": Key("float", 1.0, "rest density rho_0 [kg/m^3]", check=positive),
-        "viscosity": Key("float", 0.01, "dynamic viscosity mu [Pa s]", check=positive),
-    },
-    "non_wetting": {
-        "density": Key("float", None, "rest density of the non-wetting phase n [kg/m^3]; set "
-                       "it (and viscosity) for two-phase flow, where [fluid] is the wetting "
-                       "phase w", optional=True, check=positive),
-        "viscosity": Key("float", None, "dynamic viscosity of the non-wetting phase [Pa s]",
-                         optional=True, check=positive),
-    },
-    "tension": {
-        "wn": Key("float", 0.0, "interfacial tension sigma_wn between the fluids [N/m]",
-                  check=non_negative),
-        "ws": Key("float", 0.0, "interfacial tension sigma_ws, wetting fluid - solid [N/m]",
-                  check=non_negative),
-        "ns": Key("float", None, "interfacial tension sigma_ns, non-wetting fluid - solid "
-                  "[N/m]; default 0, or from contact_angle", optional=True,
-                  check=non_negative),
-        "contact_angle": Key("float", None, "static contact angle theta [degrees], measured "
-                             "in the wetting phase; sets sigma_ns = sigma_ws + sigma_wn "
-                             "cos(theta) by Young's equation (2.86)", optional=True,
-                             check=lambda v: None if 0 <= v <= 180
-                             else "must lie in [0, 180] degrees"),
-        "colour_gradient": Key("str", "symmetric", "form of the phase-indicator gradient: "
-                               "symmetric, (3.60) as printed, which also gives bulk "
-                               "particles of the phase with C = 1 the discrete gradient of a "
-                               "constant (nonzero on disordered particles); or difference, "
-                               "which leaves that term out (zero away from the interfaces, "
-                               "the same on a lattice)", choices=("symmetric", "difference")),
-    },
-    "body_force": {
-        "acceleration": Key("floats", None, "body acceleration b [m/s^2], one entry per "
-                            "axis; default zero", optional=True),
-    },
-    "sph": {
-        "kernel": Key("str", "quintic", "smoothing kernel (§3.3)",
-                      choices=("quintic", "wendland_c4")),
-        "h_over_dx": Key("float", None, "smoothing length h / dx_0; default 1.45 (quintic) "
-                         "or 1.7 (wendland_c4)", optional=True, check=positive),
-        "density_variation": Key("float", 0.01, "target relative density fluctuation "
-                                 "Delta rho in the sound speed (3.68)", check=fraction),
-        "background_pressure": Key("float", 0.1, "p_0 as a fraction of max c^2 rho_0 (3.69)",
-                                   check=non_negative),
-        "transport_pressure": Key("float", 0.0, "p_b of the transport-velocity correction "
-                                  "(Adami et al. 2013) as a fraction of max c^2 rho_0: "
-                                  "particles move with u + du, which keeps their distribution "
-                                  "regular in long runs; 0 = off (the thesis's scheme)",
-                                  check=non_negative),
-        "reference_velocity": Key("float", None, "U_ref in (3.68); default from the builder",
-                                  optional=True, check=positive),
-        "reference_length": Key("float", None, "L_ref in (3.68); default from the builder",
-                                optional=True, check=positive),
-    },
-    "time": {
-        "t_end": Key("float", REQUIRED, "simulated end time [s]", check=positive),
-        "max_steps": Key("int", None, "stop after this many steps (counted from step 0)",
-                         optional=True, check=positive),
-        "dt": Key("float", None, "fixed time step [s]; default: the stability bound (3.67). "
-                  "A larger value than (3.67) allows is refused", optional=True,
-                  check=positive),
-    },
-    "output": {
-        "directory": Key("str", "out", "output directory (created)"),
-        "snapshot_interval": Key("float", None, "simulated time between HDF5 snapshots [s]; "
-                                 "default: one at the start and one at the end only",
-                                 optional=True, check=positive),
-        "diagnostics_interval": Key("float", None, "simulated time between rows of "
-                                    "diagnostics.csv [s]; default t_end / 200",
-                                    optional=True, check=positive),
-        "progress_interval": Key("float", 10.0, "wall-clock seconds between progress lines",
-                                 check=positive),
-    },
-    "parallel": {
-        "axis": Key("int", 0, "axis along which the domain is cut into slabs",
-                    check=lambda v: None if v in (0, 1, 2) else "must be 0, 1 or 2"),
-        "skin": Key("float", 0.25, "halo skin, fraction of the kernel support k h, that "
-                    "particles may move within one step", check=unit_interval),
-        "rebalance": Key("bool", True, "move slab boundaries when the work per rank becomes "
-                         "uneven"),
-        "imbalance_threshold": Key("float", 1.1, "rebalance when max / mean of the work per "
-                                   "rank (neighbour pairs) exceeds this",
-                                   check=lambda v: None if v > 1 else "must be > 1"),
-    },
-    "checkpoint": {
-        "directory": Key("str", "checkpoints", "where checkpoints go, relative to the output "
-                         "directory"),
-        "interval_steps": Key("int", None, "steps between checkpoints; default: none by "
-                              "step count", optional=True, check=positive),
-        "interval_minutes": Key("float", 30.0, "wall-clock minutes between checkpoints",
-                                check=positive),
-        "keep": Key("int", 3, "how many of the newest checkpoints to keep", check=positive),
-    },
-    "steady": {
-        "window": Key("float", None, "steady-state detection: simulated time W over which the "
-                      "kinetic energy E may change by at most `tolerance` relative to E; "
-                      "default: no detection", optional=True, check=positive),
-        "tolerance": Key("float", 1e-4, "largest |E(t) - E(t - W)| / E(t) of a steady flow",
-                         check=positive),
-        "stop": Key("bool", True, "end the run when the flow is steady"),
-    },
-    "checks": {
-        "max_density_deviation": Key("float", 0.1, "stop when |rho / rho_0 - 1| of any fluid "
-                                     "particle exceeds this (WCSPH aims at 0.01)",
-                                     check=positive),
-    },
-}
+__all__ = ["Config", "ConfigError", "load", "parse_override", "resolve", "restart_mismatches",
+           "dump_toml", "tomllib"]
 
 # Keys a restart may change: when and where to stop and write, not the physics. Everything
 # else must match the case the checkpoint was written from.
@@ -191,21 +47,6 @@ RESTART_MUTABLE_SECTIONS = {"output", "checkpoint"}
 INITIAL_STATE_MUTABLE = {("sph", "density_variation"), ("sph", "reference_velocity"),
                          ("sph", "reference_length"), ("parallel", "skin")}
 INITIAL_STATE_MUTABLE_SECTIONS = {"body_force", "time", "steady", "checks"}
-
-BUILDER_SCHEMAS: dict[str, dict[str, Key]] = {}
-# builder hooks that set keys which follow from others (e.g. viscosity from Reynolds number)
-BUILDER_DERIVED: dict[str, tuple[tuple[str, str], Callable[[dict], None]]] = {}
-
-
-def register_builder_schema(name: str, schema: dict[str, Key]) -> None:
-    BUILDER_SCHEMAS[name] = schema
-
-
-def register_derived_key(builder: str, section: str, key: str,
-                         derive: Callable[[dict], None]) -> None:
-    """`builder` computes [section] key itself; a case file must not set it."""
-    BUILDER_DERIVED[builder] = ((section, key), derive)
-
 
 @dataclass
 class Config:
@@ -227,7 +68,16 @@ class Config:
         return self.data["case"]["dim"]
 
     def to_toml(self) -> str:
-        return dump_toml(self.data)
+        """The resolved case as TOML: every section the builder reads, every key."""
+        used = _sections_read_by(self.builder)
+        return dump_toml({name: keys for name, keys in self.data.items() if name in used})
+
+
+def _sections_read_by(builder: str) -> list[str]:
+    """The sections a case of this builder may have, in file order."""
+    optional = BUILDERS[builder].SECTIONS
+    return [name for name in CORE_SCHEMA
+            if name not in OPTIONAL_SECTIONS or name in optional] + [builder]
 
 
 def _where(source: str, section: str, key: str | None = None) -> str:
@@ -329,27 +179,44 @@ def resolve(raw: Mapping[str, Any], source: str = "<memory>",
     if builder is None:
         raise ConfigError(f"{_where(source, 'case', 'builder')}: required key is missing; "
                           f"allowed: {', '.join(BUILDERS)}")
-    if builder not in BUILDERS:
+    if not isinstance(builder, str) or builder not in BUILDERS:
         raise ConfigError(f"{_where(source, 'case', 'builder')}: {builder!r} is not allowed; "
                           f"{_suggest(str(builder), list(BUILDERS))}")
-    _ensure_builders_loaded()
-    schema = dict(CORE_SCHEMA)
-    schema[builder] = BUILDER_SCHEMAS[builder]
-    for section in raw:
-        if section not in schema:
-            raise ConfigError(f"{source}: unknown section [{section}]; "
-                              f"{_suggest(section, list(schema))}")
-    if builder in BUILDER_DERIVED:
-        (dsec, dkey), _ = BUILDER_DERIVED[builder]
+    case_class = BUILDERS[builder]
+    _check_sections(raw, builder, source)
+    for (dsec, dkey) in case_class.DERIVED:
         if isinstance(raw.get(dsec), Mapping) and dkey in raw[dsec]:
             raise ConfigError(f"{_where(source, dsec, dkey)}: the {builder} builder derives "
                               f"this key itself; remove it (see the [{builder}] keys)")
+    schema = {**CORE_SCHEMA, builder: case_class.SCHEMA}
+    # every section is resolved, also those the builder does not read: their defaults (one
+    # fluid, no tension) are what the solver sees
     data = {name: _resolve_section(raw.get(name, {}), keys, name, source)
             for name, keys in schema.items()}
-    if builder in BUILDER_DERIVED:
-        BUILDER_DERIVED[builder][1](data)
+    for (dsec, dkey), derived in case_class.DERIVED.items():
+        data[dsec][dkey] = derived.value(data)
     _check_cross_keys(data, source)
     return Config(data=data, source=source, overrides=list(overrides or []))
+
+
+def _check_sections(raw: Mapping[str, Any], builder: str, source: str) -> None:
+    """Every section of the file is one the builder reads."""
+    allowed = _sections_read_by(builder)
+    for section, table in raw.items():
+        if section in allowed:
+            continue
+        if section in OPTIONAL_SECTIONS:
+            if isinstance(table, Mapping) and not table:
+                continue  # an empty table sets nothing
+            first = next(iter(table), None) if isinstance(table, Mapping) else None
+            raise ConfigError(f"{_where(source, section, first)}: the {builder} builder is "
+                              f"{OPTIONAL_SECTIONS[section]}; remove the [{section}] section")
+        if section in BUILDERS:
+            raise ConfigError(f"{source}: [{section}] holds the keys of the {section} builder, "
+                              f"but [case] builder = {builder!r}; rename it [{builder}] or "
+                              f"remove it")
+        raise ConfigError(f"{source}: unknown section [{section}]; "
+                          f"{_suggest(section, allowed)}")
 
 
 def _check_cross_keys(data: dict[str, dict[str, Any]], source: str) -> None:
@@ -364,10 +231,15 @@ def _check_cross_keys(data: dict[str, dict[str, Any]], source: str) -> None:
         raise ConfigError(f"{_where(source, 'parallel', 'axis')}: must be below dim = {dim}, "
                           f"got {data['parallel']['axis']}")
     _check_phases(data, source)
+    spec = kernel_spec(data["sph"]["kernel"])
     if data["sph"]["h_over_dx"] is None:
-        from dsph.physics.kernels import kernel_spec
-
-        data["sph"]["h_over_dx"] = kernel_spec(data["sph"]["kernel"]).h_over_dx
+        data["sph"]["h_over_dx"] = spec.h_over_dx
+    elif data["sph"]["h_over_dx"] * spec.support <= 1.0:
+        h = data["sph"]["h_over_dx"]
+        raise ConfigError(f"{_where(source, 'sph', 'h_over_dx')}: {h:g} makes the support of the "
+                          f"{data['sph']['kernel']} kernel k h = {spec.support * h:g} dx, which "
+                          f"reaches no neighbour at dx; use more than {1 / spec.support:g} "
+                          f"(default {spec.h_over_dx:g})")
 
 
 def _check_phases(data: dict[str, dict[str, Any]], source: str) -> None:
@@ -419,10 +291,6 @@ def load(path: str | Path, overrides: list[str] | None = None) -> Config:
     return resolve(raw, source=str(path), overrides=overrides)
 
 
-def _ensure_builders_loaded() -> None:
-    import dsph.cases  # noqa: F401  (registers builder schemas)
-
-
 def _toml_value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
@@ -449,9 +317,29 @@ def dump_toml(data: Mapping[str, Mapping[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def _without_default_sections(table: dict[str, Any]) -> dict[str, Any]:
+    """An older dsph wrote [non_wetting] and [tension] at their defaults for every builder;
+    such a section says nothing and is left out. One that sets a value is kept, so that a
+    run that had a second fluid is not taken for a single-phase one."""
+    case = table.get("case")
+    builder = case.get("builder") if isinstance(case, Mapping) else None
+    if builder not in BUILDERS:
+        return table
+    out = dict(table)
+    for section in OPTIONAL_SECTIONS:
+        keys = CORE_SCHEMA[section]
+        given = out.get(section)
+        if section in BUILDERS[builder].SECTIONS or not isinstance(given, Mapping):
+            continue
+        if all(name in keys and value == keys[name].default for name, value in given.items()):
+            del out[section]
+    return out
+
+
 def _with_current_defaults(table: dict[str, Any]) -> dict[str, Any]:
     """A case as written by an older dsph, with the keys added since at their defaults (which
     reproduce the old behaviour), so that a new key alone does not block a restart."""
+    table = _without_default_sections(table)
     try:
         return tomllib.loads(resolve(table, source="checkpoint").to_toml())
     except ConfigError:

@@ -20,9 +20,16 @@ ROOT = Path(__file__).resolve().parents[1]
 TWO = ["non_wetting.density=1000", "non_wetting.viscosity=1e-3"]
 
 
+def one_fluid_layered_flow(sets: list[str]):
+    """runs/layered_flow.toml (a two-phase builder) without its second fluid, plus `sets`."""
+    raw = tomllib.loads((ROOT / "runs/layered_flow.toml").read_text())
+    single = {k: v for k, v in raw.items() if k not in ("non_wetting", "tension")}
+    return resolve(single, overrides=sets)
+
+
 def test_contact_angle_sets_sigma_ns_by_young():
-    cfg = load(ROOT / "runs/poiseuille.toml", TWO + ["tension.wn=0.02", "tension.ws=0.001",
-                                                      "tension.contact_angle=30"])
+    cfg = one_fluid_layered_flow(TWO + ["tension.wn=0.02", "tension.ws=0.001",
+                                        "tension.contact_angle=30"])
     assert cfg["tension"]["ns"] == pytest.approx(0.001 + 0.02 * math.cos(math.radians(30)),
                                                  rel=1e-14)
     # the resolved case (as written to OUT/case.toml) resolves again to the same tensions
@@ -43,7 +50,7 @@ def test_contact_angle_sets_sigma_ns_by_young():
 ])
 def test_bad_two_phase_keys_are_refused_with_the_fix(sets, message):
     with pytest.raises(ConfigError, match=message):
-        load(ROOT / "runs/poiseuille.toml", sets)
+        one_fluid_layered_flow(sets)
 
 
 def test_droplet_needs_two_fluids_and_room_in_the_box():

@@ -1,11 +1,16 @@
 """Case builders: turn a resolved case description into the particles one rank owns.
 
-Each builder module declares the keys of its own case-file section and a class with
-``domain()``, ``reference_scales()``, ``build(rank, slab)`` and optional diagnostics and
-validation output.
+Each builder is a :class:`Case` subclass that carries the keys of its own case-file section
+(``SCHEMA``), the optional sections it reads (``SECTIONS``) and the keys of other sections it
+derives (``DERIVED``), with ``domain()``, ``reference_scales()``, ``build(rank, slab)`` and
+optional diagnostics and validation output. :data:`BUILDERS` is the one registry of builders;
+``dsph.config`` resolves case files against it. Builders import ``dsph.schema``, never
+``dsph.config``.
 """
 
 from __future__ import annotations
+
+from typing import TYPE_CHECKING
 
 from dsph.cases import (
     capillary_rise,
@@ -21,7 +26,11 @@ from dsph.cases import (
 )
 from dsph.cases.base import Case, InitialParticles
 
-BUILDER_CLASSES: dict[str, type[Case]] = {
+if TYPE_CHECKING:
+    from dsph.config import Config
+
+# the one registry: [case] builder = "<name>" -> the class that builds it
+BUILDERS: dict[str, type[Case]] = {
     "poiseuille": poiseuille.Poiseuille,
     "cavity": cavity.Cavity,
     "periodic_box": periodic_box.PeriodicBox,
@@ -35,8 +44,8 @@ BUILDER_CLASSES: dict[str, type[Case]] = {
 }
 
 
-def make_case(cfg) -> Case:
-    return BUILDER_CLASSES[cfg.builder](cfg)
+def make_case(cfg: Config) -> Case:
+    return BUILDERS[cfg.builder](cfg)
 
 
-__all__ = ["Case", "InitialParticles", "make_case", "BUILDER_CLASSES"]
+__all__ = ["BUILDERS", "Case", "InitialParticles", "make_case"]

@@ -5,13 +5,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from dsph.config import Config
 from dsph.domain import Domain
 from dsph.physics.kernels import kernel_spec
+from dsph.schema import Derived, Key
+
+if TYPE_CHECKING:  # config imports the builders; a builder only receives a Config
+    from dsph.config import Config
 
 
 @dataclass
@@ -28,6 +31,14 @@ class InitialParticles:
 
 class Case:
     """Base class: a geometry, initial state, reference scales and validation hooks."""
+
+    # the keys of the builder's own section [<builder>]
+    SCHEMA: ClassVar[dict[str, Key]] = {}
+    # the optional sections (dsph.schema.OPTIONAL_SECTIONS) it reads; a case file of this
+    # builder that sets one of the others is refused
+    SECTIONS: ClassVar[frozenset[str]] = frozenset()
+    # keys of other sections that follow from the builder's keys: (section, key) -> Derived
+    DERIVED: ClassVar[dict[tuple[str, str], Derived]] = {}
 
     def __init__(self, cfg: Config) -> None:
         self.cfg = cfg

@@ -39,38 +39,11 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from dsph.cases.base import Case, InitialParticles
-from dsph.config import ConfigError, Key, positive, register_builder_schema
 from dsph.domain import Domain
 from dsph.geometry.lattice import lattice_in_slab
 from dsph.parallel.reductions import max_over_ranks, sums_over_ranks
 from dsph.particles import FLUID, WALL
-
-SCHEMA = {
-    "gap": Key("float", 10e-3, "gap width D between the plates' inner faces [m]",
-               check=positive),
-    "resolution": Key("int", 40, "D / dx", check=lambda v: None if v >= 4 else "must be >= 4"),
-    "width": Key("float", 8.0, "width of the periodic box along x, in units of D",
-                 check=positive),
-    "height": Key("float", 9.0, "height of the box (inside the floor and top walls), in "
-                  "units of D", check=positive),
-    "reservoir": Key("float", 2.5, "initial height H_res of the wetting reservoir, in units "
-                     "of D", check=positive),
-    "gap_fill": Key("float", 0.0, "initial height of the wetting column inside the gap above "
-                    "the reservoir, in units of D: 0 = the thesis' flat start; near Jurin's "
-                    "height the run skips most of the rise and its slowly damped swings",
-                    check=lambda v: None if v >= 0 else "must be >= 0"),
-    "plate_bottom": Key("float", 1.0, "height of the plates' lower ends above the floor, in "
-                        "units of D", check=positive),
-    "plate_top": Key("float", 8.0, "height of the plates' upper ends above the floor, in "
-                     "units of D: below the top wall, so that the non-wetting phase above the "
-                     "gap meniscus can flow out over the plates as the column rises",
-                     check=positive),
-    "outer_menisci": Key("bool", False, "start with the static meniscus of a single plate "
-                         "(2D Young-Laplace, contact angle theta) on each outer plate face "
-                         "instead of a flat reservoir there: false = the thesis' start; true "
-                         "with gap_fill near Jurin's height starts close to equilibrium"),
-}
-register_builder_schema("capillary_rise", SCHEMA)
+from dsph.schema import ConfigError, Key, positive
 
 
 def capillary_length(sigma: float, rho_w: float, rho_n: float, g: float) -> float:
@@ -128,6 +101,33 @@ def lowest_meniscus_point(sigma: float, theta_deg: float, rho_w: float, rho_n: f
 
 
 class CapillaryRise(Case):
+    SCHEMA = {
+        "gap": Key("float", 10e-3, "gap width D between the plates' inner faces [m]",
+                   check=positive),
+        "resolution": Key("int", 40, "D / dx", check=lambda v: None if v >= 4 else "must be >= 4"),
+        "width": Key("float", 8.0, "width of the periodic box along x, in units of D",
+                     check=positive),
+        "height": Key("float", 9.0, "height of the box (inside the floor and top walls), in "
+                      "units of D", check=positive),
+        "reservoir": Key("float", 2.5, "initial height H_res of the wetting reservoir, in units "
+                         "of D", check=positive),
+        "gap_fill": Key("float", 0.0, "initial height of the wetting column inside the gap above "
+                        "the reservoir, in units of D: 0 = the thesis' flat start; near Jurin's "
+                        "height the run skips most of the rise and its slowly damped swings",
+                        check=lambda v: None if v >= 0 else "must be >= 0"),
+        "plate_bottom": Key("float", 1.0, "height of the plates' lower ends above the floor, in "
+                            "units of D", check=positive),
+        "plate_top": Key("float", 8.0, "height of the plates' upper ends above the floor, in "
+                         "units of D: below the top wall, so that the non-wetting phase above the "
+                         "gap meniscus can flow out over the plates as the column rises",
+                         check=positive),
+        "outer_menisci": Key("bool", False, "start with the static meniscus of a single plate "
+                             "(2D Young-Laplace, contact angle theta) on each outer plate face "
+                             "instead of a flat reservoir there: false = the thesis' start; true "
+                             "with gap_fill near Jurin's height starts close to equilibrium"),
+    }
+    SECTIONS = frozenset({"non_wetting", "tension"})
+
     def __init__(self, cfg) -> None:
         super().__init__(cfg)
         if cfg["non_wetting"]["density"] is None:

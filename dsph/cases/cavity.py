@@ -19,29 +19,15 @@ import numpy as np
 
 from dsph.analysis.sampling import shepard_sample
 from dsph.cases.base import Case, InitialParticles
-from dsph.config import Key, positive, register_builder_schema, register_derived_key
 from dsph.domain import Domain
 from dsph.geometry.lattice import lattice_in_slab
 from dsph.particles import FLUID, WALL
-
-SCHEMA = {
-    "length": Key("float", 1.0, "side L of the cavity [m]", check=positive),
-    "resolution": Key("int", 100, "particles along a side, L / dx",
-                      check=lambda v: None if v >= 8 else "must be >= 8"),
-    "reynolds": Key("float", 100.0, "Re = rho U_lid L / mu; Ghia's data exist for 100, 400 "
-                    "and 1000", check=positive),
-    "lid_velocity": Key("float", 1.0, "lid speed U_lid [m/s]", check=positive),
-}
-register_builder_schema("cavity", SCHEMA)
+from dsph.schema import Derived, Key, positive
 
 
-def _viscosity_from_reynolds(data: dict[str, dict[str, Any]]) -> None:
+def _viscosity_from_reynolds(data: dict[str, dict[str, Any]]) -> float:
     p = data["cavity"]
-    data["fluid"]["viscosity"] = (data["fluid"]["density"] * p["lid_velocity"]
-                                  * p["length"] / p["reynolds"])
-
-
-register_derived_key("cavity", "fluid", "viscosity", _viscosity_from_reynolds)
+    return data["fluid"]["density"] * p["lid_velocity"] * p["length"] / p["reynolds"]
 
 
 def ghia_data(re: float) -> dict[str, np.ndarray] | None:
@@ -57,6 +43,18 @@ def ghia_data(re: float) -> dict[str, np.ndarray] | None:
 
 
 class Cavity(Case):
+    SCHEMA = {
+        "length": Key("float", 1.0, "side L of the cavity [m]", check=positive),
+        "resolution": Key("int", 100, "particles along a side, L / dx",
+                          check=lambda v: None if v >= 8 else "must be >= 8"),
+        "reynolds": Key("float", 100.0, "Re = rho U_lid L / mu; Ghia's data exist for 100, 400 "
+                        "and 1000", check=positive),
+        "lid_velocity": Key("float", 1.0, "lid speed U_lid [m/s]", check=positive),
+    }
+    DERIVED = {("fluid", "viscosity"): Derived("mu = rho U_lid L / Re, from [fluid] density "
+                                               "and the [cavity] keys",
+                                               _viscosity_from_reynolds)}
+
     def __init__(self, cfg) -> None:
         super().__init__(cfg)
         p = self.params

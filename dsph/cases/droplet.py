@@ -23,30 +23,11 @@ from typing import Any
 import numpy as np
 
 from dsph.cases.base import Case, InitialParticles
-from dsph.config import ConfigError, Key, positive, register_builder_schema
 from dsph.domain import Domain
 from dsph.geometry.lattice import lattice_in_slab
 from dsph.parallel.reductions import sums_over_ranks
 from dsph.particles import FLUID, WALL
-
-SCHEMA = {
-    "radius": Key("float", 1e-3 / math.sqrt(math.pi), "equilibrium radius R [m] (the disc or "
-                  "sphere of the droplet's volume); default: the disc of a 1 mm square",
-                  check=positive),
-    "shape": Key("str", "square", "initial shape: square (cube) of the same volume, or circle "
-                 "(sphere)", choices=("square", "circle")),
-    "resolution": Key("int", 16, "R / dx", check=lambda v: None if v >= 3 else "must be >= 3"),
-    "box": Key("float", 4.0, "side of the fluid box inside the walls, in units of R",
-               check=lambda v: None if v > 0 else "must be > 0"),
-    "velocity": Key("str", "rest", "initial velocity: rest (§4.4) or rayleigh, the field "
-                    "(4.10) of the oscillating droplet (§4.7, 2D)",
-                    choices=("rest", "rayleigh")),
-    "u0": Key("float", 10.0, "U_0 of (4.10) [m/s]; also U_ref of (3.68) for rayleigh",
-              check=positive),
-    "r0": Key("float", 0.05, "R_0 of (4.10) [m]; also L_ref of (3.68) for rayleigh",
-              check=positive),
-}
-register_builder_schema("droplet", SCHEMA)
+from dsph.schema import ConfigError, Key, positive
 
 
 def rayleigh_velocity(x: np.ndarray, u0: float, r0: float) -> np.ndarray:
@@ -91,6 +72,25 @@ def fit_period(t: np.ndarray, y: np.ndarray, guess: float) -> tuple[float, float
 
 
 class Droplet(Case):
+    SCHEMA = {
+        "radius": Key("float", 1e-3 / math.sqrt(math.pi), "equilibrium radius R [m] (the disc or "
+                      "sphere of the droplet's volume); default: the disc of a 1 mm square",
+                      check=positive),
+        "shape": Key("str", "square", "initial shape: square (cube) of the same volume, or circle "
+                     "(sphere)", choices=("square", "circle")),
+        "resolution": Key("int", 16, "R / dx", check=lambda v: None if v >= 3 else "must be >= 3"),
+        "box": Key("float", 4.0, "side of the fluid box inside the walls, in units of R",
+                   check=lambda v: None if v > 0 else "must be > 0"),
+        "velocity": Key("str", "rest", "initial velocity: rest (§4.4) or rayleigh, the field "
+                        "(4.10) of the oscillating droplet (§4.7, 2D)",
+                        choices=("rest", "rayleigh")),
+        "u0": Key("float", 10.0, "U_0 of (4.10) [m/s]; also U_ref of (3.68) for rayleigh",
+                  check=positive),
+        "r0": Key("float", 0.05, "R_0 of (4.10) [m]; also L_ref of (3.68) for rayleigh",
+                  check=positive),
+    }
+    SECTIONS = frozenset({"non_wetting", "tension"})
+
     def __init__(self, cfg) -> None:
         super().__init__(cfg)
         p = self.params

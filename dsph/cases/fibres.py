@@ -7,37 +7,36 @@ from __future__ import annotations
 import math
 
 from dsph.cases.porous_flow import PorousFlow
-from dsph.config import ConfigError, Key, fraction, non_negative, positive, register_builder_schema
 from dsph.geometry.fibres import NARVAEZ, random_packing, square_array
 from dsph.geometry.microstructure import GeometryError
-
-SCHEMA = {
-    "arrangement": Key("str", "random", "square (one fibre per periodic cell), random, or "
-                       "narvaez (the preset of §5.2: S2 = 0.4 S1, 266 fibres, porosity "
-                       "0.6373, minimum gap r/2)", choices=("square", "random", "narvaez")),
-    "length": Key("float", 1e-3, "box side S1 along x [m] (square: the cell side)",
-                  check=positive),
-    "aspect": Key("float", None, "S2 / S1 (random; default 1, narvaez 0.4)", optional=True,
-                  check=positive),
-    "porosity": Key("float", None, "target porosity (square and random; narvaez 0.6373)",
-                    optional=True, check=fraction),
-    "count": Key("int", None, "number of fibres (random; with porosity and a fixed diameter "
-                 "the diameter follows)", optional=True, check=positive),
-    "diameter": Key("float", None, "(mean) fibre diameter D [m] (random, unless count and "
-                    "porosity fix it)", optional=True, check=positive),
-    "diameter_std": Key("float", 0.0, "standard deviation of the fibre diameter [m] "
-                        "(random; 0: all equal)", check=non_negative),
-    "min_gap": Key("float", None, "smallest surface-to-surface distance between fibres in "
-                   "units of the mean diameter (random; default 0, narvaez 0.25)",
-                   optional=True, check=non_negative),
-    "seed": Key("int", 0, "random seed of the packing (random, narvaez)"),
-    "resolution": Key("int", 200, "particles along S1, S1 / dx (thesis: 1280 for narvaez)",
-                      check=lambda v: None if v >= 8 else "must be >= 8"),
-}
-register_builder_schema("fibres", SCHEMA)
+from dsph.schema import ConfigError, Key, fraction, non_negative, positive
 
 
 class FibreFlow(PorousFlow):
+    SCHEMA = {
+        "arrangement": Key("str", "random", "square (one fibre per periodic cell), random, or "
+                           "narvaez (the preset of §5.2: S2 = 0.4 S1, 266 fibres, porosity "
+                           "0.6373, minimum gap r/2)", choices=("square", "random", "narvaez")),
+        "length": Key("float", 1e-3, "box side S1 along x [m] (square: the cell side)",
+                      check=positive),
+        "aspect": Key("float", None, "S2 / S1 (random; default 1, narvaez 0.4)", optional=True,
+                      check=positive),
+        "porosity": Key("float", None, "target porosity (square and random; narvaez 0.6373)",
+                        optional=True, check=fraction),
+        "count": Key("int", None, "number of fibres (random; with porosity and a fixed diameter "
+                     "the diameter follows)", optional=True, check=positive),
+        "diameter": Key("float", None, "(mean) fibre diameter D [m] (random, unless count and "
+                        "porosity fix it)", optional=True, check=positive),
+        "diameter_std": Key("float", 0.0, "standard deviation of the fibre diameter [m] "
+                            "(random; 0: all equal)", check=non_negative),
+        "min_gap": Key("float", None, "smallest surface-to-surface distance between fibres in "
+                       "units of the mean diameter (random; default 0, narvaez 0.25)",
+                       optional=True, check=non_negative),
+        "seed": Key("int", 0, "random seed of the packing (random, narvaez)"),
+        "resolution": Key("int", 200, "particles along S1, S1 / dx (thesis: 1280 for narvaez)",
+                          check=lambda v: None if v >= 8 else "must be >= 8"),
+    }
+
     def __init__(self, cfg) -> None:
         super().__init__(cfg)
         if self.dim != 2:

@@ -21,24 +21,11 @@ from typing import Any
 import numpy as np
 
 from dsph.cases.base import Case, InitialParticles
-from dsph.config import ConfigError, Key, positive, register_builder_schema
 from dsph.domain import Domain
 from dsph.geometry.lattice import lattice_in_slab
 from dsph.parallel.reductions import sums_over_ranks
 from dsph.particles import FLUID, WALL
-
-SCHEMA = {
-    "width": Key("float", 1e-3, "plate separation 2L [m]", check=positive),
-    "resolution": Key("int", 45, "particles across the gap, 2L / dx",
-                      check=lambda v: None if v >= 6 else "must be >= 6"),
-    "columns": Key("int", 6, "particle columns along the periodic flow direction x",
-                   check=lambda v: None if v >= 1 else "must be >= 1"),
-    "saturation_n": Key("float", 0.5, "non-wetting saturation S_n = A / L of the core layer "
-                        "|y| < A (rounded to whole lattice rows)",
-                        check=lambda v: None if 0 < v < 1 else "must lie strictly between 0 "
-                        "and 1"),
-}
-register_builder_schema("layered_flow", SCHEMA)
+from dsph.schema import ConfigError, Key, positive
 
 
 def profile(y: np.ndarray, a: float, L: float, g: float, rho_w: float, mu_w: float,
@@ -56,6 +43,19 @@ def yiotis(s_n: float, m: float) -> tuple[float, float]:
 
 
 class LayeredFlow(Case):
+    SCHEMA = {
+        "width": Key("float", 1e-3, "plate separation 2L [m]", check=positive),
+        "resolution": Key("int", 45, "particles across the gap, 2L / dx",
+                          check=lambda v: None if v >= 6 else "must be >= 6"),
+        "columns": Key("int", 6, "particle columns along the periodic flow direction x",
+                       check=lambda v: None if v >= 1 else "must be >= 1"),
+        "saturation_n": Key("float", 0.5, "non-wetting saturation S_n = A / L of the core layer "
+                            "|y| < A (rounded to whole lattice rows)",
+                            check=lambda v: None if 0 < v < 1 else "must lie strictly between 0 "
+                            "and 1"),
+    }
+    SECTIONS = frozenset({"non_wetting", "tension"})
+
     def __init__(self, cfg) -> None:
         super().__init__(cfg)
         if cfg["non_wetting"]["density"] is None:

@@ -11,24 +11,10 @@ from __future__ import annotations
 import numpy as np
 
 from dsph.cases.base import Case, InitialParticles
-from dsph.config import ConfigError, Key, non_negative, positive, register_builder_schema
 from dsph.domain import Domain
 from dsph.geometry.lattice import lattice_in_slab
 from dsph.particles import FLUID
-
-SCHEMA = {
-    "cells": Key("floats", [32.0, 32.0], "particles along each axis (whole numbers)"),
-    "dx": Key("float", 0.01, "particle spacing dx_0 [m]", check=positive),
-    "mean_velocity": Key("floats", None, "uniform velocity added everywhere [m/s]; "
-                         "default zero", optional=True),
-    "amplitude": Key("float", 0.0, "Taylor-Green vortex amplitude [m/s]", check=non_negative),
-    "noise": Key("float", 0.0, "amplitude of a pseudo-random velocity field [m/s]",
-                 check=non_negative),
-    "seed": Key("int", 1, "seed of the pseudo-random field"),
-    "fill": Key("floats", None, "fraction of the box, from its lower corner, that holds "
-                "fluid along each axis (the rest starts empty); default all", optional=True),
-}
-register_builder_schema("periodic_box", SCHEMA)
+from dsph.schema import ConfigError, Key, non_negative, positive
 
 
 def hashed_uniform(ids: np.ndarray, seed: int, stream: int) -> np.ndarray:
@@ -43,6 +29,19 @@ def hashed_uniform(ids: np.ndarray, seed: int, stream: int) -> np.ndarray:
 
 
 class PeriodicBox(Case):
+    SCHEMA = {
+        "cells": Key("floats", [32.0, 32.0], "particles along each axis (whole numbers)"),
+        "dx": Key("float", 0.01, "particle spacing dx_0 [m]", check=positive),
+        "mean_velocity": Key("floats", None, "uniform velocity added everywhere [m/s]; "
+                             "default zero", optional=True),
+        "amplitude": Key("float", 0.0, "Taylor-Green vortex amplitude [m/s]", check=non_negative),
+        "noise": Key("float", 0.0, "amplitude of a pseudo-random velocity field [m/s]",
+                     check=non_negative),
+        "seed": Key("int", 1, "seed of the pseudo-random field"),
+        "fill": Key("floats", None, "fraction of the box, from its lower corner, that holds "
+                    "fluid along each axis (the rest starts empty); default all", optional=True),
+    }
+
     def __init__(self, cfg) -> None:
         super().__init__(cfg)
         p = self.params

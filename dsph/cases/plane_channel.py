@@ -6,20 +6,19 @@ simplest check of the porous-flow machinery (`dsph.cases.porous_flow`) against a
 from __future__ import annotations
 
 from dsph.cases.porous_flow import PorousFlow
-from dsph.config import Key, positive, register_builder_schema
 from dsph.geometry.microstructure import PlaneChannel
-
-SCHEMA = {
-    "width": Key("float", 1e-3, "plate separation H [m]", check=positive),
-    "resolution": Key("int", 20, "particles across the gap, H / dx",
-                      check=lambda v: None if v >= 4 else "must be >= 4"),
-    "columns": Key("int", 8, "particle columns along each periodic axis",
-                   check=lambda v: None if v >= 1 else "must be >= 1"),
-}
-register_builder_schema("plane_channel", SCHEMA)
+from dsph.schema import Key, positive
 
 
 class PlaneChannelFlow(PorousFlow):
+    SCHEMA = {
+        "width": Key("float", 1e-3, "plate separation H [m]", check=positive),
+        "resolution": Key("int", 20, "particles across the gap, H / dx",
+                          check=lambda v: None if v >= 4 else "must be >= 4"),
+        "columns": Key("int", 8, "particle columns along each periodic axis",
+                       check=lambda v: None if v >= 1 else "must be >= 1"),
+    }
+
     def __init__(self, cfg) -> None:
         super().__init__(cfg)
         p = self.params

@@ -17,21 +17,10 @@ from typing import Any
 import numpy as np
 
 from dsph.cases.base import Case, InitialParticles
-from dsph.config import Key, positive, register_builder_schema
 from dsph.domain import Domain
 from dsph.geometry.lattice import lattice_in_slab
 from dsph.particles import FLUID, WALL
-
-SCHEMA = {
-    "width": Key("float", 1.0, "plate separation L [m]", check=positive),
-    "resolution": Key("int", 20, "particles across the gap, L / dx", check=lambda v: None
-                      if v >= 4 else "must be >= 4"),
-    "columns": Key("int", 12, "particle columns along the periodic flow direction",
-                   check=lambda v: None if v >= 1 else "must be >= 1"),
-    "check_times": Key("floats", [2.0, 10.0, 30.0], "times [s] at which the profile is "
-                       "compared with the series solution"),
-}
-register_builder_schema("poiseuille", SCHEMA)
+from dsph.schema import ConfigError, Key, non_negative_entries, positive
 
 
 def series_velocity(y: np.ndarray, t: float, g: float, rho: float, mu: float, L: float,
@@ -48,6 +37,16 @@ def series_velocity(y: np.ndarray, t: float, g: float, rho: float, mu: float, L:
 
 
 class Poiseuille(Case):
+    SCHEMA = {
+        "width": Key("float", 1.0, "plate separation L [m]", check=positive),
+        "resolution": Key("int", 20, "particles across the gap, L / dx", check=lambda v: None
+                          if v >= 4 else "must be >= 4"),
+        "columns": Key("int", 12, "particle columns along the periodic flow direction",
+                       check=lambda v: None if v >= 1 else "must be >= 1"),
+        "check_times": Key("floats", [2.0, 10.0, 30.0], "times [s] at which the profile is "
+                           "compared with the series solution", check=non_negative_entries),
+    }
+
     def __init__(self, cfg) -> None:
         super().__init__(cfg)
         p = self.params
@@ -78,8 +77,6 @@ class Poiseuille(Case):
 
     def reference_scales(self) -> tuple[float, float]:
         if self.g <= 0:
-            from dsph.config import ConfigError
-
             raise ConfigError(f"{self.cfg.source}: [body_force] acceleration: Poiseuille flow "
                               f"needs a positive x component, got {self.g!r}")
         return self.peak, self.L

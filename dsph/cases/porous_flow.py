@@ -25,12 +25,12 @@ from typing import Any
 import numpy as np
 
 from dsph.cases.base import Case, InitialParticles
-from dsph.config import ConfigError
 from dsph.domain import Domain
 from dsph.geometry.lattice import lattice_in_slab
 from dsph.geometry.microstructure import GeometryError, Microstructure
 from dsph.parallel import reductions
 from dsph.particles import FLUID, WALL
+from dsph.schema import ConfigError
 
 
 class PorousFlow(Case):

@@ -7,22 +7,21 @@ k_CK = D^2 phi^3 / (180 (1 - phi)^2) is reported next to it.
 from __future__ import annotations
 
 from dsph.cases.porous_flow import PorousFlow
-from dsph.config import ConfigError, Key, positive, register_builder_schema
 from dsph.geometry.sphere_packing import LATTICES, PackingError, SpherePacking
-
-SCHEMA = {
-    "lattice": Key("str", "sc", "cubic lattice of the spheres", choices=LATTICES),
-    "porosity": Key("float", 0.476, "pore volume fraction phi; the sphere diameter follows "
-                    "from Table 4.1", check=lambda v: None if 0 < v < 1 else
-                    "must lie strictly between 0 and 1"),
-    "length": Key("float", 1e-3, "unit-cell side L [m]", check=positive),
-    "resolution": Key("int", 30, "particles along a cell side, L / dx",
-                      check=lambda v: None if v >= 8 else "must be >= 8"),
-}
-register_builder_schema("sphere_packing", SCHEMA)
+from dsph.schema import ConfigError, Key, positive
 
 
 class SpherePackingFlow(PorousFlow):
+    SCHEMA = {
+        "lattice": Key("str", "sc", "cubic lattice of the spheres", choices=LATTICES),
+        "porosity": Key("float", 0.476, "pore volume fraction phi; the sphere diameter follows "
+                        "from Table 4.1", check=lambda v: None if 0 < v < 1 else
+                        "must lie strictly between 0 and 1"),
+        "length": Key("float", 1e-3, "unit-cell side L [m]", check=positive),
+        "resolution": Key("int", 30, "particles along a cell side, L / dx",
+                          check=lambda v: None if v >= 8 else "must be >= 8"),
+    }
+
     def __init__(self, cfg) -> None:
         super().__init__(cfg)
         p = self.params
