@@ -1,5 +1,6 @@
 """Case-file validation: every bad input stops before step 0 with a message naming the key."""
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -7,7 +8,9 @@ from pathlib import Path
 import pytest
 import tomllib
 
-from dsph.config import ConfigError, load, parse_override, resolve, restart_mismatches
+from dsph.cases import BUILDERS, make_case
+from dsph.config import ConfigError, dump_toml, load, parse_override, resolve, restart_mismatches
+from dsph.schema import CORE_SCHEMA, OPTIONAL_SECTIONS
 
 ROOT = Path(__file__).resolve().parents[1]
 POIS = ROOT / "runs" / "poiseuille.toml"
@@ -119,16 +122,59 @@ def test_load_errors(tmp_path):
         load(broken)
 
 
-def test_every_run_file_resolves_and_documents_its_keys():
-    for path in sorted((ROOT / "runs").glob("*.toml")):
-        cfg = load(path)
-        text = path.read_text()
-        single_phase = cfg["non_wetting"]["density"] is None
-        for section, keys in cfg.data.items():
-            if single_phase and section in ("non_wetting", "tension"):
-                continue  # two-phase keys are documented in the two-phase case files
+# run-control keys a case file may repeat at their default because they are the point of
+# the case; everywhere else a default is left to docs/cases.md
+KEPT_DEFAULTS: set[tuple[str, str, str]] = set()
+# sections that describe the case itself: a default there still says what the case is
+DESCRIBING = {"fluid", "non_wetting", "tension", "body_force"}
+
+
+def test_every_key_of_a_run_file_is_a_key_its_builder_reads():
+    files = sorted((ROOT / "runs").glob("*.toml"))
+    assert len(files) >= 8
+    for path in files:
+        raw = tomllib.loads(path.read_text())
+        builder = raw["case"]["builder"]
+        case_class = BUILDERS[builder]
+        for section, keys in raw.items():
+            if section == builder:
+                schema = case_class.SCHEMA
+            else:
+                assert section in CORE_SCHEMA, f"{path.name}: unknown section [{section}]"
+                assert (section not in OPTIONAL_SECTIONS
+                        or section in case_class.SECTIONS), f"{path.name}: [{section}]"
+                schema = CORE_SCHEMA[section]
             for key in keys:
-                assert f"{key}" in text, f"{path.name}: [{section}] {key} is not documented"
+                assert key in schema, f"{path.name}: [{section}] {key} is not a known key"
+        load(path)  # and every value is allowed
+
+
+def test_run_files_repeat_no_run_control_default():
+    """A case file carries what matters for its case: run-control keys (time step, output,
+    parallel, checkpoint, steady, checks, and the numerics of [sph] other than the kernel)
+    appear only when they differ from the default."""
+    for path in sorted((ROOT / "runs").glob("*.toml")):
+        raw = tomllib.loads(path.read_text())
+        builder = raw["case"]["builder"]
+        for section, keys in raw.items():
+            if section in DESCRIBING or section == builder:
+                continue
+            for key, value in keys.items():
+                if (section, key) in {("case", "builder"), ("case", "dim"), ("sph", "kernel")}:
+                    continue
+                default = CORE_SCHEMA[section][key].default
+                assert value != default or (path.name, section, key) in KEPT_DEFAULTS, (
+                    f"{path.name}: [{section}] {key} = {value!r} is the default; leave it out")
+
+
+def test_run_files_state_size_cost_command_and_reference():
+    for path in sorted((ROOT / "runs").glob("*.toml")):
+        header = [line for line in path.read_text().splitlines() if line.startswith("#")]
+        text = "\n".join(header)
+        assert re.search(r"^# Size: [\d,]+ particles, [\d,]+ steps to t_end; cost: about .+ "
+                         r"on 2 (shared )?cores", text, re.M), f"{path.name}: no size line"
+        assert f"dsph run runs/{path.name}" in text, f"{path.name}: no run command"
+        assert "docs/cases.md" in text, f"{path.name}: no pointer to the key reference"
 
 
 def run_cli(*args, cwd=ROOT):
@@ -168,10 +214,10 @@ def test_cli_unwritable_output(tmp_path):
     assert "cannot write to output directory" in res.stderr
 
 
-def test_cli_more_ranks_than_slabs_allow():
+def test_cli_more_ranks_than_slabs_allow(tmp_path):
     res = subprocess.run(["mpiexec", "-n", "2", sys.executable, "-m", "dsph.cli", "run",
                           str(POIS), "--set", "poiseuille.columns=6", "--max-steps", "1",
-                          "--out", "/tmp/dsph-test-ranks"], cwd=ROOT, capture_output=True,
+                          "--out", str(tmp_path / "out")], cwd=ROOT, capture_output=True,
                          text=True, timeout=300)
     assert res.returncode == 2
     assert "run on at most 1 rank(s)" in res.stderr
@@ -223,3 +269,88 @@ def test_a_key_added_since_the_checkpoint_does_not_block_its_restart():
     changed = resolve(tomllib.loads(cfg.to_toml()), overrides=["sph.transport_pressure=1.0"])
     assert restart_mismatches(changed, old) == [
         "[sph] transport_pressure: checkpoint 0.0, case 1.0"]
+
+
+# --- sections a builder does not read ---------------------------------------------------
+
+@pytest.mark.parametrize("section, key, value", [
+    ("non_wetting", "density", 1000.0), ("tension", "wn", 0.01), ("tension", "ws", 0.0)])
+def test_a_single_phase_builder_refuses_two_phase_sections_naming_them(section, key, value):
+    raw = base()
+    raw[section] = {key: value}
+    bad(raw, rf"^case.toml: \[{section}\] {key}: the poiseuille builder is single-phase; "
+        rf"remove the \[{section}\] section$")
+
+
+def test_a_two_phase_section_given_by_set_is_refused_too():
+    bad(base(), r"\[non_wetting\] viscosity: the poiseuille builder is single-phase",
+        overrides=["non_wetting.viscosity=1e-3"])
+
+
+def test_a_single_phase_case_keeps_one_fluid_and_writes_no_two_phase_section():
+    cfg = resolve(base())
+    assert cfg["non_wetting"]["density"] is None and cfg["tension"]["wn"] == 0.0
+    written = tomllib.loads(cfg.to_toml())
+    assert "non_wetting" not in written and "tension" not in written
+    assert resolve(written).data == cfg.data  # OUT/case.toml runs again as it is
+
+
+def test_two_phase_builders_read_the_two_phase_sections():
+    cfg = load(ROOT / "runs" / "droplet.toml")
+    assert cfg["non_wetting"]["density"] == 1000.0
+    assert {"non_wetting", "tension"} <= set(tomllib.loads(cfg.to_toml()))
+
+
+def test_another_builders_section_is_named_as_such():
+    raw = base()
+    raw["cavity"] = {"reynolds": 100.0}
+    bad(raw, r"\[cavity\] holds the keys of the cavity builder, but \[case\] builder = "
+        r"'poiseuille'")
+
+
+def test_a_checkpoint_of_an_older_dsph_with_default_two_phase_sections_restarts():
+    """Older dsph wrote [non_wetting] (unset) and [tension] at their defaults into every
+    case.toml and checkpoint; such a single-phase case still restarts, while one whose
+    [non_wetting] set a second fluid does not."""
+    cfg = load(POIS)
+    old = dump_toml(cfg.data)  # every section, as an older dsph wrote it
+    assert "[tension]\nwn = 0.0" in old and "# density = (unset)" in old
+    assert restart_mismatches(cfg, old) == []
+    two_phase = old.replace("[non_wetting]\n# density = (unset)\n# viscosity = (unset)",
+                            "[non_wetting]\ndensity = 1000.0\nviscosity = 0.001")
+    assert restart_mismatches(cfg, two_phase) == [
+        "[non_wetting] density: checkpoint 1000.0, case '(unset)'",
+        "[non_wetting] viscosity: checkpoint 0.001, case '(unset)'"]
+
+
+def test_every_builder_declares_only_known_optional_sections_and_derived_keys():
+    for name, case_class in BUILDERS.items():
+        assert case_class.SECTIONS <= set(OPTIONAL_SECTIONS), name
+        for section, key in case_class.DERIVED:
+            assert key in CORE_SCHEMA[section], (name, section, key)
+
+
+# --- small ones -------------------------------------------------------------------------
+
+@pytest.mark.parametrize("kernel, h, least", [("quintic", 0.3, "0.333333"),
+                                              ("wendland_c4", 0.5, "0.5")])
+def test_a_smoothing_length_that_reaches_no_neighbour_is_named(kernel, h, least):
+    raw = base()
+    raw["sph"] = {"kernel": kernel, "h_over_dx": h}
+    bad(raw, rf"\[sph\] h_over_dx: {h:g} makes the support of the {kernel} kernel .* use "
+        rf"more than {least}")
+
+
+def test_negative_check_times_are_refused():
+    raw = base()
+    raw["poiseuille"] = {"check_times": [2.0, -1.0]}
+    bad(raw, r"\[poiseuille\] check_times: entries must be >= 0, got \[2.0, -1.0\]")
+
+
+def test_an_image_path_that_is_a_directory_says_so(tmp_path):
+    cfg = resolve({"case": {"builder": "image"}, "time": {"t_end": 1.0},
+                   "body_force": {"acceleration": [0.01, 0.0]},
+                   "image": {"path": str(tmp_path)}}, source="case.toml")
+    with pytest.raises(ConfigError, match=rf"^case.toml: \[image\] path: {re.escape(str(tmp_path))}"
+                       r" is a directory; name the image file in it \(.png"):
+        make_case(cfg)
