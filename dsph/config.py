@@ -206,11 +206,19 @@ def _check_sections(raw: Mapping[str, Any], builder: str, source: str) -> None:
         if section in allowed:
             continue
         if section in OPTIONAL_SECTIONS:
-            if isinstance(table, Mapping) and not table:
-                continue  # an empty table sets nothing
-            first = next(iter(table), None) if isinstance(table, Mapping) else None
-            raise ConfigError(f"{_where(source, section, first)}: the {builder} builder is "
-                              f"{OPTIONAL_SECTIONS[section]}; remove the [{section}] section")
+            # keys at their defaults describe what the builder runs with anyway (one fluid, no
+            # tension); older dsph wrote them so into every case.toml, which must still load
+            keys = CORE_SCHEMA[section]
+            if isinstance(table, Mapping):
+                used = [name for name, value in table.items()
+                        if name not in keys or value != keys[name].default]
+            else:
+                used = [None]
+            if used:
+                raise ConfigError(f"{_where(source, section, used[0])}: the {builder} builder "
+                                  f"is {OPTIONAL_SECTIONS[section]}; remove the [{section}] "
+                                  f"section")
+            continue
         if section in BUILDERS:
             raise ConfigError(f"{source}: [{section}] holds the keys of the {section} builder, "
                               f"but [case] builder = {builder!r}; rename it [{builder}] or "
@@ -319,8 +327,9 @@ def dump_toml(data: Mapping[str, Mapping[str, Any]]) -> str:
 
 def _without_default_sections(table: dict[str, Any]) -> dict[str, Any]:
     """An older dsph wrote [non_wetting] and [tension] at their defaults for every builder;
-    such a section says nothing and is left out. One that sets a value is kept, so that a
-    run that had a second fluid is not taken for a single-phase one."""
+    such a section says nothing and is left out (also when the case no longer resolves). One
+    that sets a value is kept, so that a run that had a second fluid is not taken for a
+    single-phase one."""
     case = table.get("case")
     builder = case.get("builder") if isinstance(case, Mapping) else None
     if builder not in BUILDERS:

@@ -87,8 +87,8 @@ def markdown() -> str:
         readers = ", ".join(f"`{b}`" for b in _readers(section))
         out += [f"### [{section}]", "",
                 f"Read by {readers} only; any other builder is "
-                f"{OPTIONAL_SECTIONS[section]} and refuses a [{section}] section that sets a "
-                "key.", ""] + key_table(CORE_SCHEMA[section]) + [""]
+                f"{OPTIONAL_SECTIONS[section]} and refuses a [{section}] key set to anything "
+                "but its default.", ""] + key_table(CORE_SCHEMA[section]) + [""]
     out += ["## Builders", ""]
     for name, case_class in BUILDERS.items():
         optional = sorted(case_class.SECTIONS)

@@ -273,13 +273,26 @@ def test_a_key_added_since_the_checkpoint_does_not_block_its_restart():
 
 # --- sections a builder does not read ---------------------------------------------------
 
-@pytest.mark.parametrize("section, key, value", [
-    ("non_wetting", "density", 1000.0), ("tension", "wn", 0.01), ("tension", "ws", 0.0)])
-def test_a_single_phase_builder_refuses_two_phase_sections_naming_them(section, key, value):
+@pytest.mark.parametrize("section, table, key", [
+    ("non_wetting", {"density": 1000.0}, "density"),
+    ("tension", {"ws": 0.0, "wn": 0.01}, "wn"),
+    ("tension", {"colour_gradient": "difference"}, "colour_gradient"),
+    ("tension", {"wm": 0.0}, "wm")])
+def test_a_single_phase_builder_refuses_two_phase_keys_naming_them(section, table, key):
     raw = base()
-    raw[section] = {key: value}
+    raw[section] = table
     bad(raw, rf"^case.toml: \[{section}\] {key}: the poiseuille builder is single-phase; "
         rf"remove the \[{section}\] section$")
+
+
+def test_a_case_toml_of_an_older_dsph_with_default_two_phase_sections_still_loads():
+    """Older dsph wrote [non_wetting] (unset) and [tension] at their defaults into every
+    OUT/case.toml (tools/reynolds_sweep.py loads them again): keys at their defaults change
+    nothing and are accepted."""
+    cfg = load(POIS)
+    old = dump_toml(cfg.data)  # every section, as an older dsph wrote it
+    assert "[tension]\nwn = 0.0" in old and "# density = (unset)" in old
+    assert resolve(tomllib.loads(old)).data == cfg.data
 
 
 def test_a_two_phase_section_given_by_set_is_refused_too():
@@ -309,12 +322,10 @@ def test_another_builders_section_is_named_as_such():
 
 
 def test_a_checkpoint_of_an_older_dsph_with_default_two_phase_sections_restarts():
-    """Older dsph wrote [non_wetting] (unset) and [tension] at their defaults into every
-    case.toml and checkpoint; such a single-phase case still restarts, while one whose
-    [non_wetting] set a second fluid does not."""
+    """A checkpoint's case as an older dsph wrote it (all sections) still restarts, while one
+    whose [non_wetting] set a second fluid does not."""
     cfg = load(POIS)
-    old = dump_toml(cfg.data)  # every section, as an older dsph wrote it
-    assert "[tension]\nwn = 0.0" in old and "# density = (unset)" in old
+    old = dump_toml(cfg.data)
     assert restart_mismatches(cfg, old) == []
     two_phase = old.replace("[non_wetting]\n# density = (unset)\n# viscosity = (unset)",
                             "[non_wetting]\ndensity = 1000.0\nviscosity = 0.001")
