@@ -365,3 +365,22 @@ def test_an_image_path_that_is_a_directory_says_so(tmp_path):
     with pytest.raises(ConfigError, match=rf"^case.toml: \[image\] path: {re.escape(str(tmp_path))}"
                        r" is a directory; name the image file in it \(.png"):
         make_case(cfg)
+
+
+def test_a_builder_may_derive_any_number_of_keys(monkeypatch):
+    from dsph.cases.poiseuille import Poiseuille
+    from dsph.schema import Derived
+
+    class TwoDerived(Poiseuille):
+        DERIVED = {("fluid", "viscosity"): Derived("mu = rho / 100", lambda d:
+                                                   d["fluid"]["density"] / 100),
+                   ("sph", "reference_length"): Derived("L_ref = width", lambda d:
+                                                        d["poiseuille"]["width"])}
+
+    monkeypatch.setitem(BUILDERS, "poiseuille", TwoDerived)
+    cfg = resolve(base(), overrides=["fluid.density=3", "poiseuille.width=2"])
+    assert cfg["fluid"]["viscosity"] == 0.03 and cfg["sph"]["reference_length"] == 2.0
+    for given in ("fluid.viscosity=1", "sph.reference_length=1"):
+        section, key = given.split("=")[0].split(".")
+        bad(base(), rf"\[{section}\] {key}: the poiseuille builder derives this key itself",
+            overrides=[given])
