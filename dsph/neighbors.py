@@ -14,8 +14,7 @@ import math
 import numba
 import numpy as np
 
-FLUID = 0
-WALL = 1
+from dsph.kinds import FLUID
 
 
 def stencil_offsets(ncell: np.ndarray) -> np.ndarray:

@@ -6,8 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-FLUID = 0
-WALL = 1
+from dsph.kinds import FLUID, WALL
+
+__all__ = ["FLUID", "WALL", "FLOAT_FIELDS", "INT_FIELDS", "Particles"]
 
 # per-particle float fields and their widths in units of dim ("d") or scalars (1)
 FLOAT_FIELDS: dict[str, str | int] = {
@@ -18,7 +19,6 @@ FLOAT_FIELDS: dict[str, str | int] = {
     "mu": 1,  # dynamic viscosity
     "c2": 1,  # squared numerical sound speed (3.68)
     "wall_u": "d",  # velocity of the wall surface a ghost represents (3.48)
-    "wall_acc": "d",  # acceleration of that surface (3.54)
     "x_ref": "d",  # position when the neighbour lists were last built (Verlet bookkeeping)
 }
 INT_FIELDS = ("id", "kind", "phase")
@@ -54,10 +54,6 @@ class Particles:
     @property
     def n(self) -> int:
         return int(self.arrays["id"].size)
-
-    @property
-    def float_columns(self) -> int:
-        return sum(_width(s, self.dim) for s in FLOAT_FIELDS.values())
 
     def pack(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Rows idx as one float64 block and one int64 block (for sending)."""

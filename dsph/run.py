@@ -19,7 +19,7 @@ import numpy as np
 from mpi4py import MPI
 
 from dsph import __version__
-from dsph.analysis import two_phase
+from dsph.analysis import measures, two_phase
 from dsph.analysis.steady import SteadyState
 from dsph.cases import Case, make_case
 from dsph.config import Config, ConfigError, restart_mismatches
@@ -58,9 +58,7 @@ def derived_numbers(cfg: Config, case: Case) -> dict[str, float]:
     fluids = fluid_phases(cfg)
     sigma = cfg["tension"]["wn"]
     body = float(np.linalg.norm(cfg["body_force"]["acceleration"]))
-    c2_phases = [eos.sound_speed_squared(u_ref, l_ref, mu, rho, body,
-                                         cfg["sph"]["density_variation"], sigma)
-                 for rho, mu in fluids]
+    c2_phases = sound_speeds_squared(cfg, u_ref, l_ref)
     c2 = max(c2_phases)
     rho_c2 = max(c * rho for c, (rho, _) in zip(c2_phases, fluids, strict=True))
     dt_stable = eos.stable_time_step(h, math.sqrt(c2), *eos.viscous_limit_pair(fluids), body,
@@ -73,8 +71,15 @@ def derived_numbers(cfg: Config, case: Case) -> dict[str, float]:
             "c2": c2, "sound_speed": math.sqrt(c2), "dt_stable": dt_stable,
             "dt": dt if dt is not None else dt_stable,
             "p0": cfg["sph"]["background_pressure"] * rho_c2,
-            "p_b": cfg["sph"]["transport_pressure"] * rho_c2,
-            **{f"c2_phase{k}": c for k, c in enumerate(c2_phases)}}
+            "p_b": cfg["sph"]["transport_pressure"] * rho_c2}
+
+
+def sound_speeds_squared(cfg: Config, u_ref: float, l_ref: float) -> list[float]:
+    """c^2 of (3.68) for each fluid phase, in phase order, from the reference scales."""
+    body = float(np.linalg.norm(cfg["body_force"]["acceleration"]))
+    return [eos.sound_speed_squared(u_ref, l_ref, mu, rho, body,
+                                    cfg["sph"]["density_variation"], cfg["tension"]["wn"])
+            for rho, mu in fluid_phases(cfg)]
 
 
 def fluid_phases(cfg: Config) -> list[tuple[float, float]]:
@@ -106,7 +111,7 @@ def numerics(cfg: Config, derived: dict[str, float], domain: Domain) -> Numerics
         p0=derived["p0"], dt=derived["dt"], skin=cfg["parallel"]["skin"],
         transport_pressure=derived["p_b"], n_phases=len(fluid_phases(cfg)) + 1,
         tension=tension_matrix(cfg),
-        colour_s0=cfg["tension"]["colour_gradient"] == "symmetric")
+        symmetric_colour_gradient=cfg["tension"]["colour_gradient"] == "symmetric")
     if num.rehome_margin < 0.5 * num.list_skin:
         least = num.list_skin * (1 + 0.5 / 0.9) / num.cutoff
         raise ConfigError(f"{cfg.source}: [parallel] skin: {num.skin:g} leaves the halo no "
@@ -194,8 +199,8 @@ def phase_properties(cfg: Config, derived: dict[str, float]
     fluids = fluid_phases(cfg)
     rho0 = np.array([r for r, _ in fluids] + [fluids[0][0]])
     mu = np.array([m for _, m in fluids] + [fluids[0][1]])
-    c2 = np.array([derived[f"c2_phase{k}"] for k in range(len(fluids))]
-                  + [derived["c2_phase0"]])
+    c2_by_phase = sound_speeds_squared(cfg, derived["u_ref"], derived["l_ref"])
+    c2 = np.array(c2_by_phase + [c2_by_phase[0]])
     return rho0, mu, c2
 
 
@@ -293,12 +298,12 @@ class Output:
         t = self.sim.time
         eps = 1e-9 * self.sim.num.dt
         if final or t >= self.next_diag - eps:
-            row: dict[str, Any] = self.sim.diagnostics()
+            row: dict[str, Any] = measures.diagnostics(self.sim)
             if self.steady is not None:
                 row["energy_change"] = self.steady.update(t, row["kinetic_energy"])
             if self.sim.num.n_phases > 2:
                 row.update(two_phase.measures(
-                    self.sim.comm, self.sim.phase_sums(self.tension_wn),
+                    self.sim.comm, measures.phase_sums(self.sim, self.tension_wn),
                     self.case.sample_volume(self.sim), self.sim.num.dim))
             row.update(self.case.diagnostics(self.sim))
             self.diag.write(row)
@@ -322,14 +327,13 @@ class Output:
         self.snapshots.append((sim.time, rel, n, sim.num.dim))
         if sim.rank == 0:
             write_xdmf(self.outdir / "snapshots.xdmf", self.snapshots)
-        self.case.on_snapshot(sim)
 
     def failure_snapshot(self) -> Path:
         """The state the run stopped in, fields of the failing evaluation where they exist
         (collective; no force evaluation, which may be what failed)."""
         sim = self.sim
         n = sim.particles.n
-        last = sim.last
+        last = sim.last_evaluation
         ok = last is not None and last.pressure.shape[0] == n
         rel = f"snapshots/failure_{sim.step + 1:08d}.h5"
         self._write(rel, last.pressure if ok else np.full(n, np.nan),

@@ -23,10 +23,12 @@ def box(kernel: str):
 def listed_pairs_within(sim, radius: float) -> set[tuple[int, int]]:
     """(id, id) pairs the current lists hold whose distance at the current positions is below
     radius."""
-    P, nb = sim.particles, sim._nb
-    moved = P.x[nb.plan.index] + nb.plan.shift
-    xs = np.concatenate([P.x, moved])[nb.order]
-    ids = np.concatenate([P.id, P.id[nb.plan.index]])[nb.order]
+    P, nb = sim.particles, sim.neighbourhood
+    halo = nb.halo
+    xs, ids = np.zeros((nb.n_rows, P.dim)), np.zeros(nb.n_rows, dtype=np.int64)
+    xs[nb.own_pos], ids[nb.own_pos] = P.x, P.id
+    xs[halo.recv_pos] = P.x[halo.index] + halo.shift  # one rank: it receives what it sends
+    ids[halo.recv_pos] = P.id[halo.index]
     pairs = set()
     for t, i in enumerate(nb.fluid_t):
         js = nb.nbr[nb.nbr_start[t]:nb.nbr_start[t + 1]]
@@ -55,8 +57,8 @@ def test_reused_lists_never_miss_a_pair_inside_the_support():
         for _ in range(40):
             sim.current_fields()
             assert listed_pairs_within(sim, radius) == true_pairs_within(sim, radius)
-            before = sim._nb
+            before = sim.neighbourhood
             sim.advance()
-            reused += sim._nb is before
+            reused += sim.neighbourhood is before
         # the test means something only if lists were reused across steps
         assert reused > 20, reused

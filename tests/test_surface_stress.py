@@ -34,8 +34,8 @@ class Lattice:
         self.inner = np.flatnonzero(np.all(np.abs(self.x) < half - 2 * self.cut, axis=1))
         self.tree = cKDTree(self.x)
         start, nbr = self.lists(self.inner)
-        n0 = number_density(self.inner, start, nbr, self.x, self.h, self.kernel_id,
-                            self.alpha)[0]
+        n0 = number_density.for_kernel(self.kernel_id)(self.inner, start, nbr, self.x,
+                                                       self.h, self.alpha)[0]
         self.nd = np.full(len(self.x), n0)
 
     def lists(self, targets):
@@ -50,17 +50,17 @@ class Lattice:
         n_phases = sigma.shape[0]
         start, nbr = self.lists(self.mid)
         grad = np.zeros((self.mid.size, n_phases, 2))
-        ss.colour_gradients(self.mid, start, nbr, self.x, self.nd, phase, n_phases,
-                            n_phases - 1, self.h, self.kernel_id, self.alpha, with_s0,
-                            np.empty((0, 3)), grad)
+        ss.colour_gradients.for_kernel(self.kernel_id)(
+            self.mid, start, nbr, self.x, self.nd, phase, n_phases, n_phases - 1, self.h,
+            self.alpha, with_s0, np.empty((0, 3)), grad)
         stress = np.zeros((len(self.x), 3))
         packed = np.zeros((self.mid.size, 3))
         ss.interfacial_stress(grad, phase[self.mid], sigma, packed)
         stress[self.mid] = packed
         start, nbr = self.lists(self.inner)
         force = np.zeros((self.inner.size, 2))
-        ss.interfacial_forces(self.inner, start, nbr, self.x, self.nd, stress, self.h,
-                              self.kernel_id, self.alpha, force)
+        ss.interfacial_forces.for_kernel(self.kernel_id)(
+            self.inner, start, nbr, self.x, self.nd, stress, self.h, self.alpha, force)
         return grad, force
 
 
@@ -209,13 +209,14 @@ def test_colour_gradients_from_the_momentum_pass_s0_equal_their_own_sum(kernel):
     state = pack_pair_state(lat.x, np.zeros_like(lat.x), np.zeros(n), nd, np.full(n, 1e-3),
                             np.zeros(n, dtype=np.int64))
     s0 = np.empty((lat.mid.size, 3))
-    accelerations_and_constant_gradient(lat.mid, start, nbr, state, np.ones(n), np.zeros(2),
-                                        lat.h, lat.kernel_id, lat.alpha,
-                                        np.empty((lat.mid.size, 2)), s0)
+    accelerations_and_constant_gradient.for_kernel(lat.kernel_id)(
+        lat.mid, start, nbr, state, np.ones(n), np.zeros(2), lat.h, lat.alpha,
+        np.empty((lat.mid.size, 2)), s0)
     own, given = (np.zeros((lat.mid.size, 3, 2)) for _ in range(2))
     for s0_given, out in ((np.empty((0, 3)), own), (s0, given)):
-        ss.colour_gradients(lat.mid, start, nbr, lat.x, nd, phase, 3, 2, lat.h, lat.kernel_id,
-                            lat.alpha, True, s0_given, out)
+        ss.colour_gradients.for_kernel(lat.kernel_id)(lat.mid, start, nbr, lat.x, nd, phase,
+                                                      3, 2, lat.h, lat.alpha, True, s0_given,
+                                                      out)
     assert np.abs(own[phase[lat.mid] == N_PHASE]).max() > 0  # n particles use S0
     scale = np.abs(own).max()
     assert np.abs(given - own).max() < 1e-12 * scale

@@ -42,16 +42,18 @@ def lattice_shift(displace: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
     # the lattice's own number density for every particle, so that only the displacement
     # (and not the lattice's edge) breaks the symmetry
     nbr_start, nbr = lists(x)
-    n_lattice = number_density(inner, nbr_start, nbr, x, h, spec.kernel_id, alpha)[0]
+    density = number_density.for_kernel(spec.kernel_id)
+    n_lattice = density(inner, nbr_start, nbr, x, h, alpha)[0]
     x[centre] += displace
     nbr_start, nbr = lists(x)
     nd = np.full(x.shape[0], n_lattice)
-    nd[inner] = number_density(inner, nbr_start, nbr, x, h, spec.kernel_id, alpha)
+    nd[inner] = density(inner, nbr_start, nbr, x, h, alpha)
     state = pack_pair_state(x, np.zeros_like(x), np.zeros(x.shape[0]), nd,
                             np.ones(x.shape[0]), np.full(x.shape[0], FLUID))
     out = np.empty((inner.size, 2))
-    shift_velocity(inner, nbr_start, nbr, state, np.full(x.shape[0], MASS), P_B, DT, h,
-                   spec.kernel_id, alpha, out)
+    shift_velocity.for_kernel(spec.kernel_id)(inner, nbr_start, nbr, state,
+                                              np.full(x.shape[0], MASS), 0.5 * DT * P_B, h,
+                                              alpha, out)
     return out, inner, centre
 
 

@@ -302,6 +302,7 @@ def test_difference_form_leaves_the_bulk_of_a_shaken_droplet_without_interfacial
     non-wetting ones do (the gradient of a constant, S0, gives them a stress)."""
     from scipy.spatial import cKDTree
 
+    from dsph.analysis import measures
     from dsph.particles import FLUID
     from dsph.run import setup
 
@@ -313,7 +314,7 @@ def test_difference_form_leaves_the_bulk_of_a_shaken_droplet_without_interfacial
         fluid = P.kind == FLUID
         shake = np.random.default_rng(7).uniform(-0.1, 0.1, P.x.shape) * sim.num.dx
         P.arrays["x"] = np.where(fluid[:, None], P.x + shake, P.x)
-        force = sim.phase_sums(cfg["tension"]["wn"])["force_wn"]  # owned fluid, in P order
+        force = measures.phase_sums(sim, cfg["tension"]["wn"])["force_wn"]  # owned fluid
         x, phase = P.x[fluid], P.phase[fluid]
         far = np.zeros(len(x), dtype=bool)
         for p in (0, 1):

@@ -93,7 +93,7 @@ def bench(comm: MPI.Comm, name: str, colour_gradient: str = "symmetric") -> dict
     pairs = 0
     for _ in range(steps):
         sim.advance()
-        pairs += 2 * sim.last.pairs  # two evaluations per step, about the same pairs
+        pairs += 2 * sim.last_evaluation.pairs  # two evaluations per step, about the same pairs
     comm.Barrier()
     elapsed = comm.allreduce(time.perf_counter() - t0, op=MPI.MAX)
     pairs = comm.allreduce(pairs)

@@ -35,7 +35,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import h5py
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -45,6 +44,7 @@ from dsph.analysis import filtration  # noqa: E402
 from dsph.analysis.tortuosity import streamline_tortuosity, velocity_grid  # noqa: E402
 from dsph.cases import make_case  # noqa: E402
 from dsph.config import load  # noqa: E402
+from dsph.io.snapshots import read_snapshot  # noqa: E402
 from dsph.run import completed, derived_numbers  # noqa: E402
 
 
@@ -103,8 +103,8 @@ def run_point(args, case, index: int, g: float, k: float,
 
 def streamline_t(case, where: Path) -> tuple[float, int, int]:
     snaps = sorted((where / "snapshots").glob("snap_*.h5"))
-    with h5py.File(snaps[-1], "r") as f:
-        x, u, kind = f["position"][:], f["velocity"][:], f["kind"][:]
+    snap = read_snapshot(snaps[-1])
+    x, u, kind = snap["position"], snap["velocity"], snap["kind"]
     geo = case.geometry
     fluid = kind == 0
     lo, hi = np.asarray(geo.lo), np.asarray(geo.hi)

@@ -70,9 +70,6 @@ class Case:
         """Case-specific columns of diagnostics.csv (global values, collective call)."""
         return {}
 
-    def on_snapshot(self, sim) -> None:
-        """Called collectively after each snapshot."""
-
     def state(self) -> dict[str, Any]:
         """What the case accumulates during a run (JSON-serialisable), for checkpoints."""
         return {}

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from dsph.analysis import measures
 from dsph.cases.base import Case, InitialParticles
 from dsph.config import ConfigError
 from dsph.domain import Domain
@@ -103,7 +104,7 @@ class PorousFlow(Case):
         f = P.kind == FLUID
         u = P.u[f]
         speed = np.sqrt(np.einsum("ij,ij->i", u, u))
-        on_fluid_p, on_fluid_v = sim.wall_forces()
+        on_fluid_p, on_fluid_v = measures.wall_forces(sim)
         sums = np.concatenate([u.sum(axis=0), [speed.sum(), float(f.sum())],
                                on_fluid_p, on_fluid_v])
         tot = reductions.sums_over_ranks(sim.comm, sums)

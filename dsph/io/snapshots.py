@@ -14,6 +14,13 @@ import h5py
 import numpy as np
 from mpi4py import MPI
 
+# the type of every snapshot column: written as these, declared as these in the XDMF
+COLUMN_TYPES: dict[str, np.dtype] = {
+    "id": np.dtype(np.int64), "position": np.dtype(np.float64),
+    "velocity": np.dtype(np.float64), "pressure": np.dtype(np.float64),
+    "density": np.dtype(np.float64), "kind": np.dtype(np.int8), "phase": np.dtype(np.int8),
+}
+
 
 def open_parallel(path: Path, mode: str, comm: MPI.Comm) -> h5py.File:
     """An HDF5 file opened by every rank of comm (mpio when h5py has MPI)."""
@@ -58,15 +65,18 @@ def _write_nothing_collectively(dset: h5py.Dataset, data: np.ndarray) -> None:
 def write_snapshot(path: Path, comm: MPI.Comm, attrs: dict, columns: dict[str, np.ndarray]
                    ) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
+    typed = {name: np.asarray(data, dtype=COLUMN_TYPES.get(name)) for name, data in
+             columns.items()}
     with open_parallel(path, "w", comm) as f:
         for k, v in attrs.items():
             f.attrs[k] = v
-        write_rows(f, comm, columns)
+        write_rows(f, comm, typed)
 
 
 def write_xdmf(path: Path, entries: list[tuple[float, str, int, int]]) -> None:
     """XDMF temporal collection over snapshots: (time, relative h5 path, n particles, dim)."""
     grids = []
+    pos_type, pos_prec = _xdmf_type(COLUMN_TYPES["position"])
     for t, rel, n, dim in entries:
         geom = "XYZ" if dim == 3 else "XY"
         attrs = []
@@ -74,8 +84,7 @@ def write_xdmf(path: Path, entries: list[tuple[float, str, int, int]]) -> None:
                             ("id", 1), ("phase", 1)):
             atype = "Vector" if width > 1 else "Scalar"
             dims = f"{n} {width}" if width > 1 else f"{n}"
-            numtype = "Int" if name in ("kind", "id", "phase") else "Float"
-            prec = 8
+            numtype, prec = _xdmf_type(COLUMN_TYPES[name])
             attrs.append(
                 f'        <Attribute Name="{name}" AttributeType="{atype}" Center="Node">\n'
                 f'          <DataItem Dimensions="{dims}" NumberType="{numtype}" '
@@ -86,7 +95,8 @@ def write_xdmf(path: Path, entries: list[tuple[float, str, int, int]]) -> None:
             f'        <Time Value="{t!r}"/>\n'
             f'        <Topology TopologyType="Polyvertex" NumberOfElements="{n}"/>\n'
             f'        <Geometry GeometryType="{geom}">\n'
-            f'          <DataItem Dimensions="{n} {dim}" NumberType="Float" Precision="8" '
+            f'          <DataItem Dimensions="{n} {dim}" NumberType="{pos_type}" '
+            f'Precision="{pos_prec}" '
             f'Format="HDF">{rel}:/position</DataItem>\n'
             f'        </Geometry>\n' + "\n".join(attrs) + "\n      </Grid>")
     text = ('<?xml version="1.0" ?>\n<Xdmf Version="3.0">\n  <Domain>\n'
@@ -95,6 +105,12 @@ def write_xdmf(path: Path, entries: list[tuple[float, str, int, int]]) -> None:
     tmp = path.with_suffix(".xdmf.tmp")
     tmp.write_text(text)
     tmp.replace(path)
+
+
+def _xdmf_type(dtype: np.dtype) -> tuple[str, int]:
+    """XDMF NumberType and Precision (bytes) of a numpy type."""
+    kinds = {"f": "Float", "i": "Int", "u": "UInt"}
+    return kinds[dtype.kind], dtype.itemsize
 
 
 def read_snapshot(path: Path) -> dict[str, np.ndarray]:

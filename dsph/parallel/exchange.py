@@ -17,7 +17,7 @@ from mpi4py import MPI
 from dsph.domain import Domain
 from dsph.parallel.decomposition import Slabs
 
-_MPI_TYPES = {np.dtype(np.float64): MPI.DOUBLE, np.dtype(np.int64): MPI.INT64_T}
+MPI_TYPES = {np.dtype(np.float64): MPI.DOUBLE, np.dtype(np.int64): MPI.INT64_T}
 
 
 def image_code(shift: tuple[int, ...]) -> int:
@@ -39,7 +39,7 @@ def alltoallv(comm: MPI.Comm, send: np.ndarray, send_rows: np.ndarray,
     rc = recv_rows * cols
     sd = np.concatenate([[0], np.cumsum(sc)[:-1]])
     rd = np.concatenate([[0], np.cumsum(rc)[:-1]])
-    mpitype = _MPI_TYPES[send.dtype]
+    mpitype = MPI_TYPES[send.dtype]
     comm.Alltoallv([send, (sc, sd), mpitype], [recv, (rc, rd), mpitype])
     return recv
 
@@ -61,10 +61,6 @@ class HaloPlan:
     shift: np.ndarray  # (rows, dim) shift in metres added to the position
     send_rows: np.ndarray  # rows per target rank
     recv_rows: np.ndarray  # rows per source rank
-
-    @property
-    def n_recv(self) -> int:
-        return int(self.recv_rows.sum())
 
 
 def plan_halo(comm: MPI.Comm, x: np.ndarray, slabs: Slabs, domain: Domain,

@@ -10,12 +10,16 @@ W(r, h) = alpha_n / h^n * W~(q) and dW/dr = alpha_n / h^(n+1) * dW~/dq with q = 
   alpha_2 = 3/(4 pi), alpha_3 = 165/(256 pi).
   (The 1D Wendland C4 is a different polynomial; only 2D and 3D are provided.)
 
-Kernels are selected by a small integer so that numba loops can branch on it cheaply.
+Kernels are selected by a small integer. Pair loops are compiled once per kernel with that
+integer a compile-time constant (`per_kernel`), so each kernel gets its own loop: with a
+run-time id, LLVM turned the kernel switch into a select and evaluated both polynomials (and
+the quintic's division) for every pair.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numba
@@ -55,6 +59,30 @@ def kernel_spec(name: str) -> KernelSpec:
         raise ValueError(
             f"unknown kernel {name!r}; choose one of {sorted(KERNELS)}"
         ) from None
+
+
+class PerKernel:
+    """A pair loop compiled once per kernel: `for_kernel(kernel_id)` returns the jitted loop
+    that `make(kernel_id)` builds, the id a closure constant and so a compile-time constant
+    inside it (numba caches each, keyed by the closure's values). The one way the pair loops
+    of `physics/` are specialised to a kernel."""
+
+    def __init__(self, make: Callable[[int], Callable]) -> None:
+        self._make = make
+        self._loops: dict[int, Callable] = {}
+        self.__doc__ = make.__doc__
+
+    def for_kernel(self, kernel_id: int) -> Callable:
+        if kernel_id not in self._loops:
+            if kernel_id not in (QUINTIC, WENDLAND_C4):
+                raise ValueError(f"unknown kernel id {kernel_id}")
+            self._loops[kernel_id] = self._make(kernel_id)
+        return self._loops[kernel_id]
+
+
+def per_kernel(make: Callable[[int], Callable]) -> PerKernel:
+    """Decorator of a factory `make(kernel_id) -> jitted loop`; see PerKernel."""
+    return PerKernel(make)
 
 
 def normalisation(kernel_id: int, dim: int) -> float:

@@ -19,14 +19,8 @@ import math
 import numba
 import numpy as np
 
-from dsph.neighbors import FLUID
-from dsph.physics.kernels import (
-    FASTMATH,
-    QUINTIC,
-    WENDLAND_C4,
-    shape,
-    shape_derivative_over_q,
-)
+from dsph.kinds import FLUID
+from dsph.physics.kernels import FASTMATH, per_kernel, shape, shape_derivative_over_q
 
 # Columns of the packed pair state (after the dim position and dim velocity columns).
 P_OVER_N2 = 0
@@ -54,221 +48,184 @@ def pack_pair_state(x, v, p, nd, mu, kind):
     return s
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
-def _accelerations(targets, nbr_start, nbr, state, m, body, h, kernel_id, alpha, out,
-                   with_s0, s0):
+def _momentum(kernel_id, with_s0):
     """du/dt of the fluid `targets` (cell-sorted rows of the packed `state`) into out[t, :].
 
     With with_s0 = 1 it also leaves s0[t, :] = Σ_j (1/n_i^2 + 1/n_j^2) dW_ij/dr_ij e_ij, the
     viscous pair weight times e_ij: the S0 sum of the colour gradient (3.60) at particles with
     C_i = 1, which would otherwise cost a second pass over all their neighbours. with_s0 is a
-    compile-time constant, so single-phase runs compile the loop without it.
+    compile-time constant (a closure value, like the kernel id), so single-phase runs compile
+    the loop without it.
 
     Scalar accumulators (the third component switched off in 2D) keep the inner loop in
     registers."""
-    kernel_id = numba.literally(kernel_id)
-    with_s0 = numba.literally(with_s0)
-    dim = body.size
-    three = dim == 3
-    c_pn2 = 2 * dim + P_OVER_N2
-    c_in2 = 2 * dim + INV_N2
-    c_mu = 2 * dim + VISCOSITY
-    c_wall = 2 * dim + IS_WALL
-    inv_h = 1.0 / h
-    # dW/dr / r = alpha / h^(d+2) * (dW~/dq) / q
-    norm = alpha / h ** (dim + 2)
-    for t in range(targets.size):
-        i = targets[t]
-        pi_term = state[i, c_pn2]
-        inv_ni2 = state[i, c_in2]
-        mu_i = state[i, c_mu]
-        xi0, xi1 = state[i, 0], state[i, 1]
-        xi2 = state[i, 2] if three else 0.0
-        vi0, vi1 = state[i, dim], state[i, dim + 1]
-        vi2 = state[i, dim + 2] if three else 0.0
-        f0 = 0.0
-        f1 = 0.0
-        f2 = 0.0
-        g0 = g1 = g2 = 0.0
-        for q in range(nbr_start[t], nbr_start[t + 1]):
-            j = nbr[q]
-            d0 = xi0 - state[j, 0]
-            d1 = xi1 - state[j, 1]
-            d2 = xi2 - state[j, 2] if three else 0.0
-            # r > 0: a particle is not its own neighbour, and two coinciding particles
-            # would give NaN, which the time loop reports
-            r = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            dwr = norm * shape_derivative_over_q(r * inv_h, kernel_id)
-            mu_j = state[j, c_mu]
-            if state[j, c_wall] != 0.0 or mu_j == mu_i:
-                mu_ij = mu_i
-            else:
-                mu_ij = 2.0 * mu_i * mu_j / (mu_i + mu_j)
-            fp = (pi_term + state[j, c_pn2]) * dwr
-            w0 = (inv_ni2 + state[j, c_in2]) * dwr
-            fv = w0 * mu_ij
-            f0 += fv * (vi0 - state[j, dim]) - fp * d0
-            f1 += fv * (vi1 - state[j, dim + 1]) - fp * d1
-            if three:
-                f2 += fv * (vi2 - state[j, dim + 2]) - fp * d2
+    @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+    def _momentum(targets, nbr_start, nbr, state, m, body, h, alpha, out, s0):
+        dim = body.size
+        three = dim == 3
+        c_pn2 = 2 * dim + P_OVER_N2
+        c_in2 = 2 * dim + INV_N2
+        c_mu = 2 * dim + VISCOSITY
+        c_wall = 2 * dim + IS_WALL
+        inv_h = 1.0 / h
+        # dW/dr / r = alpha / h^(d+2) * (dW~/dq) / q
+        norm = alpha / h ** (dim + 2)
+        for t in range(targets.size):
+            i = targets[t]
+            pi_term = state[i, c_pn2]
+            inv_ni2 = state[i, c_in2]
+            mu_i = state[i, c_mu]
+            xi0, xi1 = state[i, 0], state[i, 1]
+            xi2 = state[i, 2] if three else 0.0
+            vi0, vi1 = state[i, dim], state[i, dim + 1]
+            vi2 = state[i, dim + 2] if three else 0.0
+            f0 = 0.0
+            f1 = 0.0
+            f2 = 0.0
+            g0 = g1 = g2 = 0.0
+            for q in range(nbr_start[t], nbr_start[t + 1]):
+                j = nbr[q]
+                d0 = xi0 - state[j, 0]
+                d1 = xi1 - state[j, 1]
+                d2 = xi2 - state[j, 2] if three else 0.0
+                # r > 0: a particle is not its own neighbour, and two coinciding particles
+                # would give NaN, which the time loop reports
+                r = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+                dwr = norm * shape_derivative_over_q(r * inv_h, kernel_id)
+                mu_j = state[j, c_mu]
+                if state[j, c_wall] != 0.0 or mu_j == mu_i:
+                    mu_ij = mu_i
+                else:
+                    mu_ij = 2.0 * mu_i * mu_j / (mu_i + mu_j)
+                fp = (pi_term + state[j, c_pn2]) * dwr
+                w0 = (inv_ni2 + state[j, c_in2]) * dwr
+                fv = w0 * mu_ij
+                f0 += fv * (vi0 - state[j, dim]) - fp * d0
+                f1 += fv * (vi1 - state[j, dim + 1]) - fp * d1
+                if three:
+                    f2 += fv * (vi2 - state[j, dim + 2]) - fp * d2
+                if with_s0 == 1:
+                    g0 += w0 * d0
+                    g1 += w0 * d1
+                    g2 += w0 * d2
             if with_s0 == 1:
-                g0 += w0 * d0
-                g1 += w0 * d1
-                g2 += w0 * d2
-        if with_s0 == 1:
-            s0[t, 0] = g0
-            s0[t, 1] = g1
-            s0[t, 2] = g2
-        inv_m = 1.0 / m[i]
-        out[t, 0] = f0 * inv_m + body[0]
-        out[t, 1] = f1 * inv_m + body[1]
-        if three:
-            out[t, 2] = f2 * inv_m + body[2]
+                s0[t, 0] = g0
+                s0[t, 1] = g1
+                s0[t, 2] = g2
+            inv_m = 1.0 / m[i]
+            out[t, 0] = f0 * inv_m + body[0]
+            out[t, 1] = f1 * inv_m + body[1]
+            if three:
+                out[t, 2] = f2 * inv_m + body[2]
+    return _momentum
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
-def _wall_forces(targets, nbr_start, nbr, state, h, kernel_id, alpha, pressure, viscous):
+@per_kernel
+def wall_forces(kernel_id):
     """Sum over the fluid `targets` of the pair forces their wall-ghost neighbours exert on
     them, pressure (3.55) and viscous (3.59) parts apart, into pressure[:], viscous[:]. By
     action and reaction the drag on the solid (5.4) is minus these sums."""
-    kernel_id = numba.literally(kernel_id)
-    dim = pressure.size
-    c_pn2 = 2 * dim + P_OVER_N2
-    c_in2 = 2 * dim + INV_N2
-    c_mu = 2 * dim + VISCOSITY
-    c_wall = 2 * dim + IS_WALL
-    inv_h = 1.0 / h
-    norm = alpha / h ** (dim + 2)
-    d = np.empty(dim)
-    for t in range(targets.size):
-        i = targets[t]
-        for q in range(nbr_start[t], nbr_start[t + 1]):
-            j = nbr[q]
-            if state[j, c_wall] == 0.0:
-                continue
-            r2 = 0.0
-            for a in range(dim):
-                d[a] = state[i, a] - state[j, a]
-                r2 += d[a] * d[a]
-            dwr = norm * shape_derivative_over_q(math.sqrt(r2) * inv_h, kernel_id)
-            fp = (state[i, c_pn2] + state[j, c_pn2]) * dwr
-            fv = (state[i, c_in2] + state[j, c_in2]) * state[i, c_mu] * dwr
-            for a in range(dim):
-                pressure[a] -= fp * d[a]
-                viscous[a] += fv * (state[i, dim + a] - state[j, dim + a])
+    @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+    def wall_forces(targets, nbr_start, nbr, state, h, alpha, pressure, viscous):
+        dim = pressure.size
+        c_pn2 = 2 * dim + P_OVER_N2
+        c_in2 = 2 * dim + INV_N2
+        c_mu = 2 * dim + VISCOSITY
+        c_wall = 2 * dim + IS_WALL
+        inv_h = 1.0 / h
+        norm = alpha / h ** (dim + 2)
+        d = np.empty(dim)
+        for t in range(targets.size):
+            i = targets[t]
+            for q in range(nbr_start[t], nbr_start[t + 1]):
+                j = nbr[q]
+                if state[j, c_wall] == 0.0:
+                    continue
+                r2 = 0.0
+                for a in range(dim):
+                    d[a] = state[i, a] - state[j, a]
+                    r2 += d[a] * d[a]
+                dwr = norm * shape_derivative_over_q(math.sqrt(r2) * inv_h, kernel_id)
+                fp = (state[i, c_pn2] + state[j, c_pn2]) * dwr
+                fv = (state[i, c_in2] + state[j, c_in2]) * state[i, c_mu] * dwr
+                for a in range(dim):
+                    pressure[a] -= fp * d[a]
+                    viscous[a] += fv * (state[i, dim + a] - state[j, dim + a])
+    return wall_forces
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
-def _viscous_by_phase(targets, nbr_start, nbr, state, phase, h, kernel_id, alpha, out):
+@per_kernel
+def viscous_by_phase(kernel_id):
     """out[a, b, :] += Σ over fluid targets i of phase a and neighbours j of phase b of the
     viscous pair force F^V_ij (3.59) on i: the viscous interaction between fluids (a != b,
     both fluid) and between a fluid and the solid (b = the solid phase), §6.2.3."""
-    kernel_id = numba.literally(kernel_id)
-    dim = out.shape[2]
-    c_in2 = 2 * dim + INV_N2
-    c_mu = 2 * dim + VISCOSITY
-    c_wall = 2 * dim + IS_WALL
-    inv_h = 1.0 / h
-    norm = alpha / h ** (dim + 2)
-    for t in range(targets.size):
-        i = targets[t]
-        mu_i = state[i, c_mu]
-        pa = phase[i]
-        for q in range(nbr_start[t], nbr_start[t + 1]):
-            j = nbr[q]
-            pb = phase[j]
-            if pb == pa:
-                continue  # forces within a phase cancel in its total
-            r2 = 0.0
-            for a in range(dim):
-                r2 += (state[i, a] - state[j, a]) ** 2
-            dwr = norm * shape_derivative_over_q(math.sqrt(r2) * inv_h, kernel_id)
-            mu_j = state[j, c_mu]
-            if state[j, c_wall] != 0.0:
-                mu_ij = mu_i
-            else:
-                mu_ij = 2.0 * mu_i * mu_j / (mu_i + mu_j)
-            fv = (state[i, c_in2] + state[j, c_in2]) * mu_ij * dwr
-            for a in range(dim):
-                out[pa, pb, a] += fv * (state[i, dim + a] - state[j, dim + a])
+    @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+    def viscous_by_phase(targets, nbr_start, nbr, state, phase, h, alpha, out):
+        dim = out.shape[2]
+        c_in2 = 2 * dim + INV_N2
+        c_mu = 2 * dim + VISCOSITY
+        c_wall = 2 * dim + IS_WALL
+        inv_h = 1.0 / h
+        norm = alpha / h ** (dim + 2)
+        for t in range(targets.size):
+            i = targets[t]
+            mu_i = state[i, c_mu]
+            pa = phase[i]
+            for q in range(nbr_start[t], nbr_start[t + 1]):
+                j = nbr[q]
+                pb = phase[j]
+                if pb == pa:
+                    continue  # forces within a phase cancel in its total
+                r2 = 0.0
+                for a in range(dim):
+                    r2 += (state[i, a] - state[j, a]) ** 2
+                dwr = norm * shape_derivative_over_q(math.sqrt(r2) * inv_h, kernel_id)
+                mu_j = state[j, c_mu]
+                if state[j, c_wall] != 0.0:
+                    mu_ij = mu_i
+                else:
+                    mu_ij = 2.0 * mu_i * mu_j / (mu_i + mu_j)
+                fv = (state[i, c_in2] + state[j, c_in2]) * mu_ij * dwr
+                for a in range(dim):
+                    out[pa, pb, a] += fv * (state[i, dim + a] - state[j, dim + a])
+    return viscous_by_phase
 
 
-@numba.njit(cache=True)
-def viscous_by_phase(targets, nbr_start, nbr, state, phase, h, kernel_id, alpha, out):
-    """Viscous pair forces summed by the phases of the two partners; see _viscous_by_phase."""
-    if kernel_id == QUINTIC:
-        _viscous_by_phase(targets, nbr_start, nbr, state, phase, h, QUINTIC, alpha, out)
-    else:
-        _viscous_by_phase(targets, nbr_start, nbr, state, phase, h, WENDLAND_C4, alpha, out)
-
-
-@numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
-def _number_density(targets, nbr_start, nbr, x, h, kernel_id, alpha):
+@per_kernel
+def number_density(kernel_id):
     """(3.40) for the fluid `targets`; neighbours beyond the support add exactly zero."""
-    kernel_id = numba.literally(kernel_id)
-    three = x.shape[1] == 3
-    inv_h = 1.0 / h
-    norm = alpha / h ** x.shape[1]
-    w0 = shape(0.0, kernel_id)
-    nd = np.empty(targets.size)
-    for t in range(targets.size):
-        i = targets[t]
-        xi0, xi1 = x[i, 0], x[i, 1]
-        xi2 = x[i, 2] if three else 0.0
-        acc = 0.0
-        for q in range(nbr_start[t], nbr_start[t + 1]):
-            j = nbr[q]
-            d0 = xi0 - x[j, 0]
-            d1 = xi1 - x[j, 1]
-            d2 = xi2 - x[j, 2] if three else 0.0
-            acc += shape(math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h, kernel_id)
-        nd[t] = norm * (w0 + acc)
-    return nd
+    @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+    def number_density(targets, nbr_start, nbr, x, h, alpha):
+        three = x.shape[1] == 3
+        inv_h = 1.0 / h
+        norm = alpha / h ** x.shape[1]
+        w0 = shape(0.0, kernel_id)
+        nd = np.empty(targets.size)
+        for t in range(targets.size):
+            i = targets[t]
+            xi0, xi1 = x[i, 0], x[i, 1]
+            xi2 = x[i, 2] if three else 0.0
+            acc = 0.0
+            for q in range(nbr_start[t], nbr_start[t + 1]):
+                j = nbr[q]
+                d0 = xi0 - x[j, 0]
+                d1 = xi1 - x[j, 1]
+                d2 = xi2 - x[j, 2] if three else 0.0
+                acc += shape(math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h, kernel_id)
+            nd[t] = norm * (w0 + acc)
+        return nd
+    return number_density
 
 
-# Public entry points. The kernel id reaches the pair loops as a compile-time constant, so
-# each kernel gets its own loop: with a run-time id, LLVM turned the kernel switch into a select
-# and evaluated both polynomials (and the quintic's division) for every pair.
+@per_kernel
+def accelerations(kernel_id):
+    """du/dt of the fluid `targets` into out[t, :] (3.45, 3.55, 3.59); the last argument, an
+    empty (0, 3) array, is not touched; see _momentum."""
+    return _momentum(kernel_id, 0)
 
 
-@numba.njit(cache=True)
-def accelerations(targets, nbr_start, nbr, state, m, body, h, kernel_id, alpha, out):
-    """du/dt of the fluid `targets` into out[t, :] (3.45, 3.55, 3.59); see _accelerations."""
-    none = np.empty((0, 3))
-    if kernel_id == QUINTIC:
-        _accelerations(targets, nbr_start, nbr, state, m, body, h, QUINTIC, alpha, out, 0,
-                       none)
-    else:
-        _accelerations(targets, nbr_start, nbr, state, m, body, h, WENDLAND_C4, alpha, out,
-                       0, none)
-
-
-@numba.njit(cache=True)
-def accelerations_and_constant_gradient(targets, nbr_start, nbr, state, m, body, h,
-                                        kernel_id, alpha, out, s0):
+@per_kernel
+def accelerations_and_constant_gradient(kernel_id):
     """accelerations, and s0[t, :] = Σ_j (1/n_i^2 + 1/n_j^2) dW_ij/dr_ij e_ij for the colour
-    gradients (3.60) of two-phase runs; see _accelerations."""
-    if kernel_id == QUINTIC:
-        _accelerations(targets, nbr_start, nbr, state, m, body, h, QUINTIC, alpha, out, 1,
-                       s0)
-    else:
-        _accelerations(targets, nbr_start, nbr, state, m, body, h, WENDLAND_C4, alpha, out,
-                       1, s0)
-
-
-@numba.njit(cache=True)
-def wall_forces(targets, nbr_start, nbr, state, h, kernel_id, alpha, pressure, viscous):
-    """Pressure and viscous forces of the wall ghosts on the fluid `targets`; see
-    _wall_forces."""
-    if kernel_id == QUINTIC:
-        _wall_forces(targets, nbr_start, nbr, state, h, QUINTIC, alpha, pressure, viscous)
-    else:
-        _wall_forces(targets, nbr_start, nbr, state, h, WENDLAND_C4, alpha, pressure, viscous)
-
-
-@numba.njit(cache=True)
-def number_density(targets, nbr_start, nbr, x, h, kernel_id, alpha):
-    """(3.40) for the fluid `targets`."""
-    if kernel_id == QUINTIC:
-        return _number_density(targets, nbr_start, nbr, x, h, QUINTIC, alpha)
-    return _number_density(targets, nbr_start, nbr, x, h, WENDLAND_C4, alpha)
+    gradients (3.60) of two-phase runs; see _momentum."""
+    return _momentum(kernel_id, 1)

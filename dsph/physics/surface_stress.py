@@ -34,7 +34,7 @@ import math
 import numba
 import numpy as np
 
-from dsph.physics.kernels import FASTMATH, QUINTIC, WENDLAND_C4, shape_derivative_over_q
+from dsph.physics.kernels import FASTMATH, per_kernel, shape_derivative_over_q
 
 
 def stress_components(dim: int) -> int:
@@ -53,11 +53,11 @@ def _pack_positions(x, nd):
     return s
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
-def _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h, kernel_id,
-                      alpha, with_s0, s0_given, out):
+@per_kernel
+def colour_gradients(kernel_id):
     """out[t, q, :] = grad C^{p q} (3.60) at target t of phase p, for every phase q != p
-    (zero for q == p).
+    (zero for q == p); with_s0: (3.60) as printed, else the difference form; s0_given: S0 of
+    the leading targets, or an empty (0, 3) array.
 
     At wall ghosts (phase `solid`, C_i = 1 for every pair) the S0 term, the discrete gradient
     of a constant, is left out: the ghost layer is only k h thick, so a ghost's support is cut
@@ -75,59 +75,62 @@ def _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h,
 
     with_s0 false: the difference form (module docstring): S0 is left out at every particle,
     as at the ghosts."""
-    kernel_id = numba.literally(kernel_id)
-    dim = x.shape[1]
-    three = dim == 3
-    state = _pack_positions(x, nd)
-    inv_h = 1.0 / h
-    norm = alpha / h ** (dim + 2)
-    s_q = np.zeros((n_phases, 3))
-    given = s0_given.shape[0]
-    for t in range(targets.size):
-        i = targets[t]
-        p = phase[i]
-        needs_s0 = with_s0 and p != 0 and p != solid
-        sum_s0 = needs_s0 and t >= given
-        inv_ni2 = state[i, dim]
-        xi0, xi1 = state[i, 0], state[i, 1]
-        xi2 = state[i, 2] if three else 0.0
-        s_q[:, :] = 0.0
-        a0 = a1 = a2 = 0.0
-        for k in range(nbr_start[t], nbr_start[t + 1]):
-            j = nbr[k]
-            pj = phase[j]
-            if pj == p and not sum_s0:
-                continue
-            d0 = xi0 - state[j, 0]
-            d1 = xi1 - state[j, 1]
-            d2 = xi2 - state[j, 2] if three else 0.0
-            dwr = norm * shape_derivative_over_q(
-                math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h, kernel_id)
-            if dwr == 0.0:
-                continue
-            inv_nj2 = state[j, dim]
-            if sum_s0:
-                w0 = (inv_ni2 + inv_nj2) * dwr
-                a0 += w0 * d0
-                a1 += w0 * d1
-                a2 += w0 * d2
-            wq = inv_nj2 * dwr
-            s_q[pj, 0] += wq * d0
-            s_q[pj, 1] += wq * d1
-            s_q[pj, 2] += wq * d2
-        if needs_s0 and not sum_s0:
-            a0, a1, a2 = s0_given[t, 0], s0_given[t, 1], s0_given[t, 2]
-        for q in range(n_phases):
-            if q == p:
-                for a in range(dim):
-                    out[t, q, a] = 0.0
-                continue
-            c_i = 0.0 if p < q else 1.0
-            c_0 = c_i if needs_s0 else 0.0
-            out[t, q, 0] = nd[i] * (c_0 * a0 + (1.0 - 2.0 * c_i) * s_q[q, 0])
-            out[t, q, 1] = nd[i] * (c_0 * a1 + (1.0 - 2.0 * c_i) * s_q[q, 1])
-            if three:
-                out[t, q, 2] = nd[i] * (c_0 * a2 + (1.0 - 2.0 * c_i) * s_q[q, 2])
+    @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+    def colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h, alpha,
+                         with_s0, s0_given, out):
+        dim = x.shape[1]
+        three = dim == 3
+        state = _pack_positions(x, nd)
+        inv_h = 1.0 / h
+        norm = alpha / h ** (dim + 2)
+        s_q = np.zeros((n_phases, 3))
+        given = s0_given.shape[0]
+        for t in range(targets.size):
+            i = targets[t]
+            p = phase[i]
+            needs_s0 = with_s0 and p != 0 and p != solid
+            sum_s0 = needs_s0 and t >= given
+            inv_ni2 = state[i, dim]
+            xi0, xi1 = state[i, 0], state[i, 1]
+            xi2 = state[i, 2] if three else 0.0
+            s_q[:, :] = 0.0
+            a0 = a1 = a2 = 0.0
+            for k in range(nbr_start[t], nbr_start[t + 1]):
+                j = nbr[k]
+                pj = phase[j]
+                if pj == p and not sum_s0:
+                    continue
+                d0 = xi0 - state[j, 0]
+                d1 = xi1 - state[j, 1]
+                d2 = xi2 - state[j, 2] if three else 0.0
+                dwr = norm * shape_derivative_over_q(
+                    math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h, kernel_id)
+                if dwr == 0.0:
+                    continue
+                inv_nj2 = state[j, dim]
+                if sum_s0:
+                    w0 = (inv_ni2 + inv_nj2) * dwr
+                    a0 += w0 * d0
+                    a1 += w0 * d1
+                    a2 += w0 * d2
+                wq = inv_nj2 * dwr
+                s_q[pj, 0] += wq * d0
+                s_q[pj, 1] += wq * d1
+                s_q[pj, 2] += wq * d2
+            if needs_s0 and not sum_s0:
+                a0, a1, a2 = s0_given[t, 0], s0_given[t, 1], s0_given[t, 2]
+            for q in range(n_phases):
+                if q == p:
+                    for a in range(dim):
+                        out[t, q, a] = 0.0
+                    continue
+                c_i = 0.0 if p < q else 1.0
+                c_0 = c_i if needs_s0 else 0.0
+                out[t, q, 0] = nd[i] * (c_0 * a0 + (1.0 - 2.0 * c_i) * s_q[q, 0])
+                out[t, q, 1] = nd[i] * (c_0 * a1 + (1.0 - 2.0 * c_i) * s_q[q, 1])
+                if three:
+                    out[t, q, 2] = nd[i] * (c_0 * a2 + (1.0 - 2.0 * c_i) * s_q[q, 2])
+    return colour_gradients
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
@@ -181,60 +184,62 @@ def _pack_stress(x, nd, stress):
     return s, active
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
-def _interfacial_forces(targets, nbr_start, nbr, x, nd, stress, h, kernel_id, alpha, out):
+@per_kernel
+def interfacial_forces(kernel_id):
     """(3.62): out[t, :] = Σ_j [Π_i / n_i^2 + Π_j / n_j^2] · dW_ij/dr e_ij for the targets;
     `stress` packed per cell-sorted row. A target without stress takes only the neighbours
     that have one (the other terms are exactly zero)."""
-    kernel_id = numba.literally(kernel_id)
-    dim = x.shape[1]
-    three = dim == 3
-    state, active = _pack_stress(x, nd, stress)
-    inv_h = 1.0 / h
-    norm = alpha / h ** (dim + 2)
-    for t in range(targets.size):
-        i = targets[t]
-        own = active[i]
-        xi0, xi1 = state[i, 0], state[i, 1]
-        xi2 = state[i, 2] if three else 0.0
-        # Π_i / n_i^2, packed [xx, xy, yy] or [xx, xy, xz, yy, yz, zz]
-        s0, s1, s2 = state[i, dim], state[i, dim + 1], state[i, dim + 2]
-        if three:
-            s3, s4, s5 = state[i, dim + 3], state[i, dim + 4], state[i, dim + 5]
-        else:
-            s3 = s4 = s5 = 0.0
-        f0 = f1 = f2 = 0.0
-        for k in range(nbr_start[t], nbr_start[t + 1]):
-            j = nbr[k]
-            if not own and not active[j]:
-                continue
-            d0 = xi0 - state[j, 0]
-            d1 = xi1 - state[j, 1]
-            d2 = xi2 - state[j, 2] if three else 0.0
-            dwr = norm * shape_derivative_over_q(
-                math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h, kernel_id)
-            if dwr == 0.0:
-                continue
+    @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+    def interfacial_forces(targets, nbr_start, nbr, x, nd, stress, h, alpha, out):
+        dim = x.shape[1]
+        three = dim == 3
+        state, active = _pack_stress(x, nd, stress)
+        inv_h = 1.0 / h
+        norm = alpha / h ** (dim + 2)
+        for t in range(targets.size):
+            i = targets[t]
+            own = active[i]
+            xi0, xi1 = state[i, 0], state[i, 1]
+            xi2 = state[i, 2] if three else 0.0
+            # Π_i / n_i^2, packed [xx, xy, yy] or [xx, xy, xz, yy, yz, zz]
+            s0, s1, s2 = state[i, dim], state[i, dim + 1], state[i, dim + 2]
             if three:
-                t0 = (s0 + state[j, dim]) * dwr
-                t1 = (s1 + state[j, dim + 1]) * dwr
-                t2 = (s2 + state[j, dim + 2]) * dwr
-                t3 = (s3 + state[j, dim + 3]) * dwr
-                t4 = (s4 + state[j, dim + 4]) * dwr
-                t5 = (s5 + state[j, dim + 5]) * dwr
-                f0 += t0 * d0 + t1 * d1 + t2 * d2
-                f1 += t1 * d0 + t3 * d1 + t4 * d2
-                f2 += t2 * d0 + t4 * d1 + t5 * d2
+                s3, s4, s5 = state[i, dim + 3], state[i, dim + 4], state[i, dim + 5]
             else:
-                t0 = (s0 + state[j, dim]) * dwr
-                t1 = (s1 + state[j, dim + 1]) * dwr
-                t2 = (s2 + state[j, dim + 2]) * dwr
-                f0 += t0 * d0 + t1 * d1
-                f1 += t1 * d0 + t2 * d1
-        out[t, 0] = f0
-        out[t, 1] = f1
-        if three:
-            out[t, 2] = f2
+                s3 = s4 = s5 = 0.0
+            f0 = f1 = f2 = 0.0
+            for k in range(nbr_start[t], nbr_start[t + 1]):
+                j = nbr[k]
+                if not own and not active[j]:
+                    continue
+                d0 = xi0 - state[j, 0]
+                d1 = xi1 - state[j, 1]
+                d2 = xi2 - state[j, 2] if three else 0.0
+                dwr = norm * shape_derivative_over_q(
+                    math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h, kernel_id)
+                if dwr == 0.0:
+                    continue
+                if three:
+                    t0 = (s0 + state[j, dim]) * dwr
+                    t1 = (s1 + state[j, dim + 1]) * dwr
+                    t2 = (s2 + state[j, dim + 2]) * dwr
+                    t3 = (s3 + state[j, dim + 3]) * dwr
+                    t4 = (s4 + state[j, dim + 4]) * dwr
+                    t5 = (s5 + state[j, dim + 5]) * dwr
+                    f0 += t0 * d0 + t1 * d1 + t2 * d2
+                    f1 += t1 * d0 + t3 * d1 + t4 * d2
+                    f2 += t2 * d0 + t4 * d1 + t5 * d2
+                else:
+                    t0 = (s0 + state[j, dim]) * dwr
+                    t1 = (s1 + state[j, dim + 1]) * dwr
+                    t2 = (s2 + state[j, dim + 2]) * dwr
+                    f0 += t0 * d0 + t1 * d1
+                    f1 += t1 * d0 + t2 * d1
+            out[t, 0] = f0
+            out[t, 1] = f1
+            if three:
+                out[t, 2] = f2
+    return interfacial_forces
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
@@ -274,30 +279,6 @@ def within_reach_of_other_fluid(targets, nbr_start, nbr, x, phase, solid, radius
             if r2 < r2_max:
                 out[t] = True
                 break
-
-
-@numba.njit(cache=True)
-def colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h, kernel_id,
-                     alpha, with_s0, s0_given, out):
-    """(3.60) at the targets for all phase pairs they belong to; with_s0: (3.60) as printed,
-    else the difference form; s0_given: S0 of the leading targets, or an empty (0, 3) array;
-    see _colour_gradients."""
-    if kernel_id == QUINTIC:
-        _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h, QUINTIC,
-                          alpha, with_s0, s0_given, out)
-    else:
-        _colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h,
-                          WENDLAND_C4, alpha, with_s0, s0_given, out)
-
-
-@numba.njit(cache=True)
-def interfacial_forces(targets, nbr_start, nbr, x, nd, stress, h, kernel_id, alpha, out):
-    """(3.62) at the targets; see _interfacial_forces."""
-    if kernel_id == QUINTIC:
-        _interfacial_forces(targets, nbr_start, nbr, x, nd, stress, h, QUINTIC, alpha, out)
-    else:
-        _interfacial_forces(targets, nbr_start, nbr, x, nd, stress, h, WENDLAND_C4, alpha,
-                            out)
 
 
 def tension_matrix(n_fluids: int, sigma_pairs: dict[tuple[int, int], float]) -> np.ndarray:

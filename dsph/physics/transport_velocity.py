@@ -22,56 +22,44 @@ import math
 
 import numba
 
-from dsph.physics.kernels import (
-    FASTMATH,
-    QUINTIC,
-    WENDLAND_C4,
-    shape_derivative_over_q,
-)
+from dsph.physics.kernels import FASTMATH, per_kernel, shape_derivative_over_q
 from dsph.physics.single_phase import INV_N2
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
-def _shift_velocity(targets, nbr_start, nbr, state, m, scale, h, kernel_id, alpha, out):
-    kernel_id = numba.literally(kernel_id)
-    dim = out.shape[1]
-    three = dim == 3
-    c_in2 = 2 * dim + INV_N2
-    inv_h = 1.0 / h
-    norm = alpha / h ** (dim + 2)
-    for t in range(targets.size):
-        i = targets[t]
-        inv_ni2 = state[i, c_in2]
-        xi0, xi1 = state[i, 0], state[i, 1]
-        xi2 = state[i, 2] if three else 0.0
-        f0 = 0.0
-        f1 = 0.0
-        f2 = 0.0
-        for q in range(nbr_start[t], nbr_start[t + 1]):
-            j = nbr[q]
-            d0 = xi0 - state[j, 0]
-            d1 = xi1 - state[j, 1]
-            d2 = xi2 - state[j, 2] if three else 0.0
-            r = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            fb = (inv_ni2 + state[j, c_in2]) * norm * shape_derivative_over_q(r * inv_h,
-                                                                             kernel_id)
-            f0 += fb * d0
-            f1 += fb * d1
-            if three:
-                f2 += fb * d2
-        s = -scale / m[i]
-        out[t, 0] = s * f0
-        out[t, 1] = s * f1
-        if three:
-            out[t, 2] = s * f2
-
-
-@numba.njit(cache=True)
-def shift_velocity(targets, nbr_start, nbr, state, m, p_b, dt, h, kernel_id, alpha, out):
+@per_kernel
+def shift_velocity(kernel_id):
     """du of the fluid `targets` (rows of the packed pair state of single_phase) into
-    out[t, :], for background pressure p_b and time step dt."""
-    scale = 0.5 * dt * p_b
-    if kernel_id == QUINTIC:
-        _shift_velocity(targets, nbr_start, nbr, state, m, scale, h, QUINTIC, alpha, out)
-    else:
-        _shift_velocity(targets, nbr_start, nbr, state, m, scale, h, WENDLAND_C4, alpha, out)
+    out[t, :], scale = (dt / 2) p_b for background pressure p_b and time step dt."""
+    @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+    def shift_velocity(targets, nbr_start, nbr, state, m, scale, h, alpha, out):
+        dim = out.shape[1]
+        three = dim == 3
+        c_in2 = 2 * dim + INV_N2
+        inv_h = 1.0 / h
+        norm = alpha / h ** (dim + 2)
+        for t in range(targets.size):
+            i = targets[t]
+            inv_ni2 = state[i, c_in2]
+            xi0, xi1 = state[i, 0], state[i, 1]
+            xi2 = state[i, 2] if three else 0.0
+            f0 = 0.0
+            f1 = 0.0
+            f2 = 0.0
+            for q in range(nbr_start[t], nbr_start[t + 1]):
+                j = nbr[q]
+                d0 = xi0 - state[j, 0]
+                d1 = xi1 - state[j, 1]
+                d2 = xi2 - state[j, 2] if three else 0.0
+                r = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+                fb = (inv_ni2 + state[j, c_in2]) * norm * shape_derivative_over_q(r * inv_h,
+                                                                                 kernel_id)
+                f0 += fb * d0
+                f1 += fb * d1
+                if three:
+                    f2 += fb * d2
+            s = -scale / m[i]
+            out[t, 0] = s * f0
+            out[t, 1] = s * f1
+            if three:
+                out[t, 2] = s * f2
+    return shift_velocity

@@ -6,7 +6,8 @@ For a wall particle i with fluid neighbours j (V_j = 1/n_j), each force evaluati
                                       + (b - a_Γ,i) · Σ m_j (x_i - x_j) W_ij / Σ W_ij V_j
 - and the number density that goes with p* through the equation of state (3.69).
 Wall particles do not move: u_Γ is the velocity of the wall surface (a lid sliding in its own
-plane), a_Γ its acceleration.
+plane), and its acceleration a_Γ is zero (no case accelerates a wall; a moving piston would
+add it back here).
 """
 
 from __future__ import annotations
@@ -16,74 +17,58 @@ import math
 import numba
 
 from dsph.physics.eos import number_density_from_pressure
-from dsph.physics.kernels import FASTMATH, QUINTIC, WENDLAND_C4, shape
+from dsph.physics.kernels import FASTMATH, per_kernel, shape
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
-def _extrapolate_wall_ghosts(
-    targets, nbr_start, nbr, x, p, nd, v, m, rho0, c2, wall_u, wall_acc, body, p0,
-    h, kernel_id, alpha,
-):
-    """Write p*, n* and u* of the wall `targets` into p, nd and v (cell-sorted arrays).
-
-    rho0, c2, wall_u and wall_acc are per target (row t belongs to targets[t])."""
-    kernel_id = numba.literally(kernel_id)
-    dim = x.shape[1]
-    three = dim == 3
-    inv_h = 1.0 / h
-    norm = alpha / h**dim
-    for t in range(targets.size):
-        i = targets[t]
-        xi0, xi1 = x[i, 0], x[i, 1]
-        xi2 = x[i, 2] if three else 0.0
-        sw = 0.0
-        sp = 0.0
-        su0 = su1 = su2 = 0.0
-        sx0 = sx1 = sx2 = 0.0
-        for q in range(nbr_start[t], nbr_start[t + 1]):
-            j = nbr[q]
-            d0 = xi0 - x[j, 0]
-            d1 = xi1 - x[j, 1]
-            d2 = xi2 - x[j, 2] if three else 0.0
-            w = norm * shape(math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h, kernel_id)
-            wv = w / nd[j]
-            sw += wv
-            sp += p[j] * wv
-            su0 += v[j, 0] * wv
-            su1 += v[j, 1] * wv
-            mw = m[j] * w
-            sx0 += mw * d0
-            sx1 += mw * d1
-            if three:
-                su2 += v[j, 2] * wv
-                sx2 += mw * d2
-        if sw > 0.0:
-            g0 = body[0] - wall_acc[t, 0]
-            g1 = body[1] - wall_acc[t, 1]
-            g2 = body[2] - wall_acc[t, 2] if three else 0.0
-            pw = (sp + g0 * sx0 + g1 * sx1 + g2 * sx2) / sw
-            v[i, 0] = 2.0 * wall_u[t, 0] - su0 / sw
-            v[i, 1] = 2.0 * wall_u[t, 1] - su1 / sw
-            if three:
-                v[i, 2] = 2.0 * wall_u[t, 2] - su2 / sw
-        else:
-            pw = p0
-            for a in range(dim):
-                v[i, a] = wall_u[t, a]
-        p[i] = pw
-        nd[i] = number_density_from_pressure(pw, m[i], rho0[t], c2[t], p0)
-
-
-@numba.njit(cache=True)
-def extrapolate_wall_ghosts(
-    targets, nbr_start, nbr, x, p, nd, v, m, rho0, c2, wall_u, wall_acc, body, p0,
-    h, kernel_id, alpha,
-):
-    """(3.48) and (3.54) for the wall `targets`, the kernel id made a compile-time constant
-    (see dsph.physics.single_phase)."""
-    if kernel_id == QUINTIC:
-        _extrapolate_wall_ghosts(targets, nbr_start, nbr, x, p, nd, v, m, rho0, c2, wall_u,
-                                 wall_acc, body, p0, h, QUINTIC, alpha)
-    else:
-        _extrapolate_wall_ghosts(targets, nbr_start, nbr, x, p, nd, v, m, rho0, c2, wall_u,
-                                 wall_acc, body, p0, h, WENDLAND_C4, alpha)
+@per_kernel
+def extrapolate_wall_ghosts(kernel_id):
+    """(3.48) and (3.54) for the wall `targets`: write p*, n* and u* into p, nd and v
+    (cell-sorted arrays). rho0, c2 and wall_u are per target (row t belongs to targets[t])."""
+    @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+    def extrapolate_wall_ghosts(targets, nbr_start, nbr, x, p, nd, v, m, rho0, c2, wall_u,
+                                body, p0, h, alpha):
+        dim = x.shape[1]
+        three = dim == 3
+        inv_h = 1.0 / h
+        norm = alpha / h**dim
+        for t in range(targets.size):
+            i = targets[t]
+            xi0, xi1 = x[i, 0], x[i, 1]
+            xi2 = x[i, 2] if three else 0.0
+            sw = 0.0
+            sp = 0.0
+            su0 = su1 = su2 = 0.0
+            sx0 = sx1 = sx2 = 0.0
+            for q in range(nbr_start[t], nbr_start[t + 1]):
+                j = nbr[q]
+                d0 = xi0 - x[j, 0]
+                d1 = xi1 - x[j, 1]
+                d2 = xi2 - x[j, 2] if three else 0.0
+                w = norm * shape(math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h, kernel_id)
+                wv = w / nd[j]
+                sw += wv
+                sp += p[j] * wv
+                su0 += v[j, 0] * wv
+                su1 += v[j, 1] * wv
+                mw = m[j] * w
+                sx0 += mw * d0
+                sx1 += mw * d1
+                if three:
+                    su2 += v[j, 2] * wv
+                    sx2 += mw * d2
+            if sw > 0.0:
+                g0 = body[0]
+                g1 = body[1]
+                g2 = body[2] if three else 0.0
+                pw = (sp + g0 * sx0 + g1 * sx1 + g2 * sx2) / sw
+                v[i, 0] = 2.0 * wall_u[t, 0] - su0 / sw
+                v[i, 1] = 2.0 * wall_u[t, 1] - su1 / sw
+                if three:
+                    v[i, 2] = 2.0 * wall_u[t, 2] - su2 / sw
+            else:
+                pw = p0
+                for a in range(dim):
+                    v[i, a] = wall_u[t, a]
+            p[i] = pw
+            nd[i] = number_density_from_pressure(pw, m[i], rho0[t], c2[t], p0)
+    return extrapolate_wall_ghosts

@@ -8,6 +8,7 @@ import pytest
 from mpi4py import MPI
 
 from dsph.analysis import two_phase
+from dsph.analysis.measures import phase_sums
 from dsph.config import load
 from dsph.particles import FLUID
 from dsph.run import setup
@@ -17,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def measures(sim, case, cfg):
-    return two_phase.measures(sim.comm, sim.phase_sums(cfg["tension"]["wn"]),
+    return two_phase.measures(sim.comm, phase_sums(sim, cfg["tension"]["wn"]),
                               case.sample_volume(sim), sim.num.dim)
 
 

@@ -1,0 +1,5 @@
+"""The codes of the particles' `kind` array, one definition for the particles, the neighbour
+search and the pair loops."""
+
+FLUID = 0
+WALL = 1  # a wall ghost of the solid (§3.5.1): never moves

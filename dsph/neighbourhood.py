@@ -1,0 +1,177 @@
+"""Neighbour-list builds: the halo transfer, the cell sort of owned and halo particles and the
+Verlet lists (radius k h + list skin), reused by every force evaluation until some particle has
+moved half the skin. Inside a cell, particles are ordered by (global id, image code), so the
+lists, and every sum over them, do not depend on the decomposition."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dsph.domain import Domain
+from dsph.kinds import FLUID, WALL
+from dsph.neighbors import (
+    bin_particles,
+    build_neighbour_lists,
+    sort_into_cells,
+    stencil_offsets,
+)
+from dsph.numerics import Numerics, SimulationError
+from dsph.parallel import exchange
+from dsph.parallel.decomposition import Slabs
+from dsph.parallel.halo import HaloTransfer
+from dsph.particles import Particles
+
+
+@dataclass
+class CellGrid:
+    """One rank's window onto the global cell grid."""
+
+    origin: np.ndarray
+    cell: float
+    first: np.ndarray  # global index of the window's first (padding) cell per axis
+    ncell: np.ndarray
+    stencil: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.stencil = stencil_offsets(self.ncell)
+
+    @property
+    def total(self) -> int:
+        return int(np.prod(self.ncell))
+
+    def cells(self, x: np.ndarray) -> tuple[np.ndarray, int]:
+        """Local cell of each position; second value: first position off the grid or -1."""
+        return bin_particles(x, self.origin, 1.0 / self.cell, self.first, self.ncell)
+
+
+def make_grid(domain: Domain, slabs: Slabs, rank: int, num: Numerics) -> CellGrid:
+    cell = num.cutoff + num.list_skin  # the 3^dim stencil must reach the list radius
+    width = num.halo_width
+    origin = np.asarray(domain.lo, dtype=float) - 2.0 * width
+    first = np.zeros(domain.dim, dtype=np.int64)
+    ncell = np.zeros(domain.dim, dtype=np.int64)
+    for a in range(domain.dim):
+        if a == slabs.axis:
+            wlo, whi = slabs.slab(rank)
+        else:
+            wlo, whi = domain.lo[a], domain.hi[a]
+        wlo -= width
+        whi += width
+        f = math.floor((wlo - origin[a]) / cell) - 1
+        last = math.floor((whi - origin[a]) / cell) + 1
+        first[a] = f
+        ncell[a] = last - f + 1
+    return CellGrid(origin=origin, cell=cell, first=first, ncell=ncell)
+
+
+@dataclass
+class Neighbourhood:
+    """Halo transfer, cell order and neighbour lists of one build. Rows of the cell-ordered
+    arrays are owned and halo particles together; the lists hold the owned fluid targets
+    first, then the owned walls (which list fluid neighbours only)."""
+
+    halo: HaloTransfer  # sent and received rows placed in cell order
+    n_rows: int  # owned + halo rows
+    own_pos: np.ndarray  # cell-order row of each owned particle
+    own_fluid: np.ndarray  # owned (storage) indices of the fluid, in target order
+    own_wall: np.ndarray  # owned (storage) indices of the walls, in target order
+    fluid_t: np.ndarray  # cell-order rows of the owned fluid (targets, first)
+    wall_t: np.ndarray  # cell-order rows of the owned walls (targets, after the fluid)
+    nbr_start: np.ndarray
+    nbr: np.ndarray
+    kinds: np.ndarray  # cell-ordered
+    ms: np.ndarray  # masses, cell-ordered
+    mus: np.ndarray  # viscosities, cell-ordered
+    phases: np.ndarray  # cell-ordered
+
+    @property
+    def fluid_starts(self) -> np.ndarray:
+        """List offsets of the fluid targets (nbr_start of the fluid alone)."""
+        return self.nbr_start[:self.fluid_t.size + 1]
+
+    @property
+    def wall_starts(self) -> np.ndarray:
+        return self.nbr_start[self.fluid_t.size:]
+
+    @property
+    def targets(self) -> np.ndarray:
+        """Cell-order rows of all owned targets, fluid then walls."""
+        return np.concatenate([self.fluid_t, self.wall_t])
+
+    def to_cell_order(self, *owned: np.ndarray) -> list[np.ndarray]:
+        """Cell-ordered arrays of all rows, owned rows from `owned` (storage order), halo rows
+        zero until a refresh fills them."""
+        out = []
+        for a in owned:
+            c = np.zeros((self.n_rows,) + a.shape[1:], dtype=a.dtype)
+            c[self.own_pos] = a
+            out.append(c)
+        return out
+
+
+class NeighbourBuilder:
+    """Builds Neighbourhoods; remembers how much room the lists needed."""
+
+    def __init__(self, num: Numerics) -> None:
+        self.num = num
+        self._capacity = 0
+
+    def build(self, comm, particles: Particles, x: np.ndarray, slabs: Slabs, domain: Domain,
+              grid: CellGrid, step: int) -> Neighbourhood:
+        """Halo transfer, cell sort and neighbour lists at positions x of the owned
+        particles."""
+        num, P = self.num, particles
+        n_own = P.n
+        halo = HaloTransfer.plan(comm, x, slabs, domain, num.halo_width)
+        idx = halo.index
+        halo_f = halo.send_owned(np.column_stack([x[idx] + halo.shift, P.m[idx], P.mu[idx]]))
+        halo_i = halo.send_owned(np.column_stack([P.id[idx], P.kind[idx], halo.codes,
+                                                  P.phase[idx]]))
+        d = num.dim
+        home = exchange.image_code((0,) * d)
+        X = np.concatenate([x, halo_f[:, :d]])
+        ids = np.concatenate([P.id, halo_i[:, 0]])
+        codes = np.concatenate([np.full(n_own, home, dtype=np.int64), halo_i[:, 2]])
+        cell, bad = grid.cells(X)
+        if bad >= 0:
+            who = "owned" if bad < n_own else "halo"
+            raise SimulationError(
+                f"step {step}, rank {comm.Get_rank()}: {who} particle id {int(ids[bad])}: "
+                f"position {np.array2string(X[bad], precision=6)} is outside the domain "
+                f"{domain.lo}..{domain.hi} (escaped through a wall?)", collective=False)
+        order, cell_start = sort_into_cells(cell, ids, codes, grid.total)
+        inv = np.empty_like(order)
+        inv[order] = np.arange(order.size)
+        xs = np.ascontiguousarray(X[order])
+        kinds = np.concatenate([P.kind, halo_i[:, 1]])[order]
+        own_fluid = np.flatnonzero(P.kind == FLUID)
+        own_wall = np.flatnonzero(P.kind == WALL)
+        targets = np.concatenate([inv[own_fluid], inv[own_wall]])
+        nbr_start, nbr = self._lists(xs, kinds, cell[order], cell_start, targets, grid)
+        halo.place(send_pos=inv[idx], recv_pos=inv[n_own:])
+        return Neighbourhood(
+            halo=halo, n_rows=order.size, own_pos=inv[:n_own], own_fluid=own_fluid,
+            own_wall=own_wall, fluid_t=inv[own_fluid], wall_t=inv[own_wall],
+            nbr_start=nbr_start, nbr=nbr, kinds=kinds,
+            ms=np.concatenate([P.m, halo_f[:, d]])[order],
+            mus=np.concatenate([P.mu, halo_f[:, d + 1]])[order],
+            phases=np.ascontiguousarray(np.concatenate([P.phase, halo_i[:, 3]])[order]))
+
+    def _lists(self, xs, kinds, cells, cell_start, targets, grid: CellGrid
+               ) -> tuple[np.ndarray, np.ndarray]:
+        num = self.num
+        cutoff = num.cutoff + num.list_skin
+        if self._capacity == 0:
+            per = int(1.5 * (2 * cutoff / num.dx + 1) ** num.dim) + 8
+            self._capacity = max(1024, targets.size * per)
+        while True:
+            nbr_start = np.empty(targets.size + 1, dtype=np.int64)
+            nbr = np.empty(self._capacity, dtype=np.int64)
+            needed = build_neighbour_lists(xs, kinds, cells, cell_start, grid.stencil,
+                                           targets, cutoff, nbr_start, nbr)
+            if needed <= self._capacity:
+                return nbr_start, nbr
+            self._capacity = int(needed * 1.2) + 1024

@@ -1,0 +1,221 @@
+"""Force evaluation (thesis Algorithm 2), chosen once at set-up (`make_scheme`):
+
+- `SinglePhase`: number density (3.40) and pressure (3.69) of the owned fluid, halo refresh,
+  wall ghosts (3.48, 3.54), halo refresh, pair forces (3.55, 3.59) and the body force;
+- `TwoPhase`: the same, plus the interfacial forces of the continuum-surface-stress model
+  (3.60)-(3.63) (`InterfacialForces`), with the S0 sums of (3.60) taken from the momentum pass
+  when the colour gradient is the symmetric form as printed;
+- `TransportVelocity`: the transport-velocity correction of the particle motion (Adami et al.
+  2013), a component of the integrator chosen when `transport_pressure` > 0; `NoCorrection`
+  otherwise.
+
+Every pass reads cell-ordered rows of owned and halo particles (`Neighbourhood`); the halo rows
+are refreshed through the build's `HaloTransfer`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dsph.neighbourhood import Neighbourhood
+from dsph.numerics import Numerics
+from dsph.particles import Particles
+from dsph.physics import eos, single_phase, surface_stress, transport_velocity, walls
+
+_NOT_SUMMED = np.empty((0, 3))  # no S0 sums of (3.60): the momentum pass does not form them
+
+
+@dataclass
+class Fields:
+    """What one force evaluation leaves behind for the owned particles (output, diagnostics)."""
+
+    acc: np.ndarray
+    pressure: np.ndarray
+    number_density: np.ndarray
+    pairs: int
+    pair_state: np.ndarray | None = None  # packed rows of the evaluation (cell order)
+
+
+@dataclass
+class PairFields:
+    """Cell-ordered positions, velocities, number densities and pressures of owned and halo
+    particles, wall ghosts extrapolated: what every pair loop reads."""
+
+    x: np.ndarray
+    v: np.ndarray
+    number_density: np.ndarray
+    pressure: np.ndarray
+
+
+class SinglePhase:
+    """Algorithm 2 without interfacial forces: (3.40), (3.69), (3.48), (3.54), (3.55), (3.59)."""
+
+    def __init__(self, num: Numerics) -> None:
+        self.num = num
+        k = num.kernel_id
+        self._number_density = single_phase.number_density.for_kernel(k)
+        self._wall_ghosts = walls.extrapolate_wall_ghosts.for_kernel(k)
+        self._accelerations = single_phase.accelerations.for_kernel(k)
+
+    def pair_fields(self, P: Particles, x: np.ndarray, u: np.ndarray, nb: Neighbourhood
+                    ) -> PairFields:
+        """Positions x and velocities u of the owned particles with their halo, number
+        densities and pressures, the wall ghosts extrapolated (3.48, 3.54)."""
+        num, halo = self.num, nb.halo
+        xs, vs = nb.to_cell_order(x, u)
+        halo.refresh_positions(xs, vs)
+
+        nds = np.zeros(nb.n_rows)
+        ps = np.zeros(nb.n_rows)
+        nd_f = self._number_density(nb.fluid_t, nb.fluid_starts, nb.nbr, xs, num.h, num.alpha)
+        nds[nb.fluid_t] = nd_f
+        p_f = np.empty(nb.fluid_t.size)
+        f = nb.own_fluid
+        eos.pressure_from_number_density(nd_f, P.m[f], P.rho0[f], P.c2[f], num.p0, p_f)
+        ps[nb.fluid_t] = p_f
+        halo.refresh(nds, ps)
+
+        w = nb.own_wall
+        self._wall_ghosts(nb.wall_t, nb.wall_starts, nb.nbr, xs, ps, nds, vs, nb.ms,
+                          P.rho0[w], P.c2[w], P.wall_u[w], num.body, num.p0, num.h, num.alpha)
+        halo.refresh(ps, nds, vs)
+        return PairFields(x=xs, v=vs, number_density=nds, pressure=ps)
+
+    def evaluate(self, P: Particles, x: np.ndarray, u: np.ndarray, nb: Neighbourhood
+                 ) -> Fields:
+        """Accelerations of the owned particles at positions x and velocities u, with the
+        neighbour lists nb (built at positions no further than list_skin / 2 from x)."""
+        pf = self.pair_fields(P, x, u, nb)
+        state = single_phase.pack_pair_state(pf.x, pf.v, pf.pressure, pf.number_density,
+                                             nb.mus, nb.kinds)
+        acc_t = self._fluid_accelerations(P, nb, pf, state)
+        acc = np.zeros((P.n, self.num.dim))
+        acc[nb.own_fluid] = acc_t
+        return Fields(acc=acc, pressure=pf.pressure[nb.own_pos],
+                      number_density=pf.number_density[nb.own_pos],
+                      pairs=int(nb.nbr_start[nb.fluid_t.size]), pair_state=state)
+
+    def _fluid_accelerations(self, P: Particles, nb: Neighbourhood, pf: PairFields,
+                             state: np.ndarray) -> np.ndarray:
+        """du/dt of the owned fluid, in the order of nb.fluid_t."""
+        num = self.num
+        acc_t = np.empty((nb.fluid_t.size, num.dim))
+        self._accelerations(nb.fluid_t, nb.fluid_starts, nb.nbr, state, nb.ms, num.body,
+                            num.h, num.alpha, acc_t, _NOT_SUMMED)
+        return acc_t
+
+
+class InterfacialForces:
+    """Reduced interfacial force (3.60)-(3.63) on the owned fluid and the colour gradients of
+    the owned fluid and walls, for a matrix of tensions between the phases."""
+
+    def __init__(self, num: Numerics) -> None:
+        self.num = num
+        k = num.kernel_id
+        self._colour_gradients = surface_stress.colour_gradients.for_kernel(k)
+        self._forces = surface_stress.interfacial_forces.for_kernel(k)
+
+    def __call__(self, nb: Neighbourhood, xs: np.ndarray, nds: np.ndarray,
+                 tension: np.ndarray, constant_gradient: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """(force on the owned fluid in the order of nb.fluid_t, colour gradients of nb's
+        targets). The stress tensors of fluid and wall particles are computed by their owners
+        and refreshed in the halo. constant_gradient: the owned fluid's S0 sums of (3.60) if
+        the momentum pass has formed them."""
+        num = self.num
+        d = num.dim
+        nf = nb.fluid_t.size
+        targets = nb.targets
+        grad = np.empty((targets.size, num.n_phases, d))
+        self._colour_gradients(targets, nb.nbr_start, nb.nbr, xs, nds, nb.phases,
+                               num.n_phases, num.solid, num.h, num.alpha,
+                               num.symmetric_colour_gradient,
+                               _NOT_SUMMED if constant_gradient is None else constant_gradient,
+                               grad)
+        packed = np.empty((targets.size, surface_stress.stress_components(d)))
+        surface_stress.interfacial_stress(grad, nb.phases[targets], tension, packed)
+        stress = np.zeros((xs.shape[0], packed.shape[1]))
+        stress[targets] = packed
+        nb.halo.refresh(stress)
+        force = np.empty((nf, d))
+        self._forces(nb.fluid_t, nb.fluid_starts, nb.nbr, xs, nds, stress, num.h, num.alpha,
+                     force)
+        surface_stress.reduce_at_solid(force, np.ascontiguousarray(grad[:nf]),
+                                       nb.phases[nb.fluid_t], num.solid)
+        return force, grad
+
+
+class TwoPhase(SinglePhase):
+    """SinglePhase plus the interfacial forces (3.60)-(3.63) between the phases w, n and the
+    solid, tensions num.tension."""
+
+    def __init__(self, num: Numerics) -> None:
+        super().__init__(num)
+        if num.tension is None:
+            raise ValueError("the two-phase scheme needs the tensions between the phases")
+        self.tension = num.tension
+        self.interfacial = InterfacialForces(num)
+        if num.symmetric_colour_gradient:  # S0 of (3.60), summed by the momentum pass
+            self._momentum = single_phase.accelerations_and_constant_gradient.for_kernel(
+                num.kernel_id)
+        else:
+            self._momentum = None
+
+    def _fluid_accelerations(self, P: Particles, nb: Neighbourhood, pf: PairFields,
+                             state: np.ndarray) -> np.ndarray:
+        num = self.num
+        nf = nb.fluid_t.size
+        if self._momentum is None:
+            acc_t = super()._fluid_accelerations(P, nb, pf, state)
+            constant_gradient = None
+        else:
+            acc_t = np.empty((nf, num.dim))
+            constant_gradient = np.empty((nf, 3))
+            self._momentum(nb.fluid_t, nb.fluid_starts, nb.nbr, state, nb.ms, num.body,
+                           num.h, num.alpha, acc_t, constant_gradient)
+        force, _ = self.interfacial(nb, pf.x, pf.number_density, self.tension,
+                                    constant_gradient)
+        acc_t += force / P.m[nb.own_fluid][:, None]
+        return acc_t
+
+
+def make_scheme(num: Numerics) -> SinglePhase:
+    """The force evaluation of a run: two-phase when interfacial tension acts."""
+    return SinglePhase(num) if num.tension is None else TwoPhase(num)
+
+
+class NoCorrection:
+    """Particles move with the flow velocity u."""
+
+    def correct_positions(self, x1: np.ndarray, P: Particles, nb: Neighbourhood,
+                          fields: Fields) -> None:
+        """Nothing to add."""
+
+
+class TransportVelocity:
+    """Positions advanced with u~ = u + du instead of u (transport-velocity correction,
+    physics/transport_velocity.py), du from an evaluation's packed pair state: one more pair
+    pass, no communication; velocities and forces stay the thesis' own."""
+
+    def __init__(self, num: Numerics) -> None:
+        self.num = num
+        self.scale = 0.5 * num.dt * num.transport_pressure  # (dt / 2) p_b
+        self._shift_velocity = transport_velocity.shift_velocity.for_kernel(num.kernel_id)
+
+    def correct_positions(self, x1: np.ndarray, P: Particles, nb: Neighbourhood,
+                          fields: Fields) -> None:
+        """x1 += dt du of the owned fluid, in place."""
+        num = self.num
+        du_t = np.empty((nb.fluid_t.size, num.dim))
+        self._shift_velocity(nb.fluid_t, nb.fluid_starts, nb.nbr, fields.pair_state, nb.ms,
+                             self.scale, num.h, num.alpha, du_t)
+        du = np.zeros((P.n, num.dim))
+        du[nb.own_fluid] = du_t
+        x1 += num.dt * du
+
+
+def make_position_correction(num: Numerics) -> NoCorrection | TransportVelocity:
+    """The transport-velocity correction when [sph] transport_pressure > 0, else none."""
+    return TransportVelocity(num) if num.transport_pressure > 0.0 else NoCorrection()
