@@ -9,6 +9,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from mpi4py import MPI
 
 from dsph.domain import Domain
 from dsph.kinds import FLUID, WALL
@@ -119,8 +120,8 @@ class NeighbourBuilder:
         self.num = num
         self._capacity = 0
 
-    def build(self, comm, particles: Particles, x: np.ndarray, slabs: Slabs, domain: Domain,
-              grid: CellGrid, step: int) -> Neighbourhood:
+    def build(self, comm: MPI.Comm, particles: Particles, x: np.ndarray, slabs: Slabs,
+              domain: Domain, grid: CellGrid, step: int) -> Neighbourhood:
         """Halo transfer, cell sort and neighbour lists at positions x of the owned
         particles."""
         num, P = self.num, particles
@@ -160,7 +161,8 @@ class NeighbourBuilder:
             mus=np.concatenate([P.mu, halo_f[:, d + 1]])[order],
             phases=np.ascontiguousarray(np.concatenate([P.phase, halo_i[:, 3]])[order]))
 
-    def _lists(self, xs, kinds, cells, cell_start, targets, grid: CellGrid
+    def _lists(self, xs: np.ndarray, kinds: np.ndarray, cells: np.ndarray,
+               cell_start: np.ndarray, targets: np.ndarray, grid: CellGrid
                ) -> tuple[np.ndarray, np.ndarray]:
         num = self.num
         cutoff = num.cutoff + num.list_skin

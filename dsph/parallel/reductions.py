@@ -1,5 +1,5 @@
 """Global reductions. A time step needs exactly one (`max_over_ranks` of the step's summary,
-see `Simulation.advance`): on a shared or oversubscribed machine every collective makes each
+see `dsph.step_summary`): on a shared or oversubscribed machine every collective makes each
 rank wait for the slowest, so the checks, the Verlet-list decision and the time loop's
 checkpoint flags all travel in one small vector."""
 
