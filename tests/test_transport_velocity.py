@@ -10,7 +10,7 @@ from mpi4py import MPI
 from scipy.spatial import cKDTree
 
 from dsph.analysis.references import square_cylinders_k_over_d2
-from dsph.neighbors import FLUID
+from dsph.kinds import FLUID
 from dsph.physics.kernels import kernel_spec, normalisation
 from dsph.physics.single_phase import number_density, pack_pair_state
 from dsph.physics.transport_velocity import shift_velocity
