@@ -29,8 +29,6 @@ of hydrostatic level), far longer than the meniscus takes to settle.
 
 from __future__ import annotations
 
-import csv
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -102,16 +100,12 @@ def late_means(rows: list[dict[str, float]], keys: tuple[str, ...], fraction: fl
                ) -> dict[str, float]:
     """Mean and standard deviation of each key over the rows of the last `fraction` of the
     run's time (the meniscus keeps swinging a little about its equilibrium)."""
+    from dsph.io.diagnostics import Diagnostics
+
     if not rows:
         return {}
-    start = (1.0 - fraction) * rows[-1]["time"]
-    late = [r for r in rows if r["time"] >= start]
-    out = {}
-    for k in keys:
-        v = np.array([r[k] for r in late])
-        out[f"{k}_late_mean"] = float(np.mean(v))
-        out[f"{k}_late_std"] = float(np.std(v))
-    return out
+    columns = {k: np.array([r[k] for r in rows]) for k in ("time", *keys)}
+    return Diagnostics(columns).late_means(keys, fraction)
 
 
 def jurin_height(sigma: float, theta_deg: float, rho_w: float, rho_n: float, g: float,
@@ -348,36 +342,28 @@ class CapillaryRise(Case):
             "h_min_error_free_level": h["lowest_gap_meniscus_above_free_level"] / exact - 1,
             "jurin_height": jurin_height(self.sigma, self.theta, self.rho_w, self.rho_n,
                                          self.g, self.D)}
+        from dsph.io.diagnostics import read_diagnostics
+        from dsph.io.validation import write_validation
+
         late = None
-        if sim.rank == 0 and (outdir / "diagnostics.csv").exists():
-            late = late_means(self._rows(outdir), ("lowest_gap_meniscus",
-                                                   "lowest_gap_meniscus_above_free_level",
-                                                   "outer_contact_angle"))
+        if sim.rank == 0:
+            late = read_diagnostics(outdir).late_means(("lowest_gap_meniscus",
+                                                        "lowest_gap_meniscus_above_free_level",
+                                                        "outer_contact_angle"))
         summary.update(sim.comm.bcast(late, root=0) or {})
         for key, name in (("lowest_gap_meniscus", "h_min_late_error"),
                           ("lowest_gap_meniscus_above_free_level",
                            "h_min_late_error_free_level")):
             if f"{key}_late_mean" in summary:
                 summary[name] = summary[f"{key}_late_mean"] / exact - 1
-        if sim.rank == 0:
-            (outdir / "validation.json").write_text(json.dumps(summary, indent=2) + "\n")
-            self._plot(outdir, summary)
-        return summary
+        has_rows = (outdir / "diagnostics.csv").exists()
+        return write_validation(outdir, sim.comm, summary, (lambda path: self._plot(
+            path, read_diagnostics(outdir).rows(), summary)) if has_rows else None)
 
-    @staticmethod
-    def _rows(outdir: Path) -> list[dict[str, float]]:
-        with open(outdir / "diagnostics.csv") as f:
-            return [{k: float(v) for k, v in r.items()} for r in csv.DictReader(f)]
+    def _plot(self, path: Path, rows: list[dict[str, float]], summary: dict[str, Any]) -> None:
+        from dsph.io.validation import pyplot
 
-    def _plot(self, outdir: Path, summary: dict[str, Any]) -> None:
-        if not (outdir / "diagnostics.csv").exists():
-            return
-        rows = self._rows(outdir)
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
+        plt = pyplot()
         fig, ax = plt.subplots(figsize=(5, 3.6))
         ax.plot([r["time"] for r in rows], [r["lowest_gap_meniscus"] * 1e3 for r in rows],
                 label="H_min above the mean far reservoir level (SPH)")
@@ -392,5 +378,5 @@ class CapillaryRise(Case):
                      fontsize=9)
         ax.legend(fontsize=7)
         fig.tight_layout()
-        fig.savefig(outdir / "validation.png", dpi=150)
+        fig.savefig(path, dpi=150)
         plt.close(fig)

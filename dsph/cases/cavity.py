@@ -10,7 +10,6 @@ Shepard interpolation (3.36) and compared with Ghia's tabulated values at their 
 from __future__ import annotations
 
 import csv
-import json
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -127,17 +126,15 @@ class Cavity(Case):
                                    "resolution": self.n, "time": sim.time}
         if self.ghia is not None:
             summary["ghia_rms_u"], summary["ghia_rms_v"] = self.ghia_rms(sim)
-        if sim.rank == 0:
-            (outdir / "validation.json").write_text(json.dumps(summary, indent=2) + "\n")
-            self._plot(outdir / "validation.png", coords, u_line, v_line, sim.time)
-        return summary
+        from dsph.io.validation import write_validation
+
+        return write_validation(outdir, sim.comm, summary, lambda path: self._plot(
+            path, coords, u_line, v_line, sim.time))
 
     def _plot(self, path: Path, coords, u_line, v_line, t: float) -> None:
-        import matplotlib
+        from dsph.io.validation import pyplot
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
+        plt = pyplot()
         fig, ax = plt.subplots(figsize=(5.5, 5))
         ax.plot(u_line, coords, "b-", label="SPH $U_1(X_1=L/2)$")
         ax.plot(coords, v_line, "k-", label="SPH $U_2(X_2=L/2)$")

@@ -14,8 +14,6 @@ The droplet's centre is the box centre, the origin.
 
 from __future__ import annotations
 
-import csv
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -170,6 +168,8 @@ class Droplet(Case):
         return {"quarter_x": s[1] / s[0], "quarter_y": s[2] / s[0]}
 
     def finish(self, sim, outdir: Path) -> dict[str, Any]:
+        from dsph.io.validation import write_validation
+
         rows = self._rows(outdir)
         radius = self.equilibrium_radius(sim)
         summary: dict[str, Any] = {"case": "droplet", "dim": self.dim,
@@ -197,26 +197,18 @@ class Droplet(Case):
             tau, err = fit_period(t, y, exact) if len(rows) > 8 else (float("nan"),) * 2
             summary.update({"period_exact": exact, "period": tau, "period_std": err,
                             "period_error": tau / exact - 1})
-        if sim.rank == 0:
-            (outdir / "validation.json").write_text(json.dumps(summary, indent=2) + "\n")
-            self._plot(outdir / "validation.png", rows, summary)
-        return summary
+        return write_validation(outdir, sim.comm, summary,
+                                (lambda path: self._plot(path, rows, summary)) if rows else None)
 
     def _rows(self, outdir: Path) -> list[dict[str, float]]:
-        path = outdir / "diagnostics.csv"
-        if not path.exists():
-            return []
-        with open(path) as f:
-            return [{k: float(v) for k, v in r.items()} for r in csv.DictReader(f)]
+        from dsph.io.diagnostics import read_diagnostics
+
+        return read_diagnostics(outdir).rows()
 
     def _plot(self, path: Path, rows: list[dict[str, float]], summary: dict[str, Any]) -> None:
-        if not rows:
-            return
-        import matplotlib
+        from dsph.io.validation import pyplot
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
+        plt = pyplot()
         t = np.array([r["time"] for r in rows])
         fig, ax = plt.subplots(figsize=(5, 3.6))
         if self.velocity == "rest":

@@ -14,7 +14,6 @@ S_n is taken from the particle counts (the layers are whole lattice rows).
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -152,10 +151,10 @@ class LayeredFlow(Case):
             summary.update({"kr_n_exact": kn, "kr_w_exact": kw, "kr_n_error": kr["kr_n"] / kn
                             - 1, "kr_w_error": kr["kr_w"] / kw - 1})
         y, u = self.row_means(sim)
-        if sim.rank == 0:
-            (outdir / "validation.json").write_text(json.dumps(summary, indent=2) + "\n")
-            self._plot(outdir / "validation.png", y, u, m)
-        return summary
+        from dsph.io.validation import write_validation
+
+        return write_validation(outdir, sim.comm, summary,
+                                lambda path: self._plot(path, y, u, m))
 
     def row_means(self, sim) -> tuple[np.ndarray, np.ndarray]:
         """Mean u_1 of each lattice row across the gap (reduced over ranks, not gathered)."""
@@ -170,11 +169,9 @@ class LayeredFlow(Case):
             return y, g[self.ny:] / g[:self.ny]
 
     def _plot(self, path: Path, y: np.ndarray, u: np.ndarray, m: float) -> None:
-        import matplotlib
+        from dsph.io.validation import pyplot
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
+        plt = pyplot()
         fig, ax = plt.subplots(figsize=(4.5, 3.6))
         yy = np.linspace(-self.L, self.L, 400)
         ax.plot(self.exact(yy) / self.mean_alone(0), yy / self.L, "k-", label="closed form")

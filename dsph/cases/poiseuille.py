@@ -10,7 +10,6 @@ U(y, t) = g rho/(2 mu) y (L - y)
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -156,6 +155,8 @@ class Poiseuille(Case):
         steady = self.g * self.rho / (2 * self.mu) * y * (self.L - y)
         from mpi4py import MPI
 
+        from dsph.io.validation import write_validation
+
         steady_err = float(sim.comm.allreduce(
             float(np.max(np.abs(ux - steady), initial=0.0)) / self.peak, op=MPI.MAX))
         final_profile = self._profile(sim)
@@ -168,17 +169,13 @@ class Poiseuille(Case):
             "profile_error_vs_steady": steady_err,
             "checks": [{k: v for k, v in c.items() if k != "profile"} for c in self.checks],
         }
-        if sim.rank == 0:
-            (outdir / "validation.json").write_text(json.dumps(summary, indent=2) + "\n")
-            self._plot(outdir / "validation.png", final_profile, sim.time)
-        return summary
+        return write_validation(outdir, sim.comm, summary,
+                                lambda path: self._plot(path, final_profile, sim.time))
 
     def _plot(self, path: Path, final_profile, t_final: float) -> None:
-        import matplotlib
+        from dsph.io.validation import pyplot
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
+        plt = pyplot()
         fig, ax = plt.subplots(figsize=(6, 4.5))
         yy = np.linspace(0, self.L, 201)
         series = [(c["time"], c["profile"]) for c in self.checks] + [(t_final, final_profile)]

@@ -17,7 +17,6 @@ The discretised porosity N_f dx^d / V is reported next to the geometry's exact o
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -145,9 +144,9 @@ class PorousFlow(Case):
                    "drive_axis": "xyz"[self.drive], **self.macroscopic(sim),
                    "carman_kozeny_k_over_D2": self.carman_kozeny_k_over_D2(),
                    "length_scale": self.geometry.length_scale_name, **self.extra_summary()}
-        if sim.rank == 0:
-            (outdir / "validation.json").write_text(json.dumps(summary, indent=2) + "\n")
-        return summary
+        from dsph.io.validation import write_validation
+
+        return write_validation(outdir, sim.comm, summary)
 
     def extra_summary(self) -> dict[str, Any]:
         """Builder-specific entries of validation.json (e.g. a closed-form permeability)."""

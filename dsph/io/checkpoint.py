@@ -3,7 +3,8 @@
 Layout of ``OUT/checkpoints/ckpt_<step:08d>.h5``:
 
 - root attributes: ``format = "dsph-checkpoint"``, ``format_version``, ``step``, ``time``,
-  ``dt``, ``nranks`` (of the writer), ``n_particles``, ``case_toml`` (the resolved case it was
+  ``dt``, ``nranks`` (of the writer), ``n_particles``, ``run_id`` (of the run that wrote it,
+  as in its run.json), ``case_toml`` (the resolved case it was
   started with), ``state`` (JSON: neighbour-list bookkeeping, output cadence, case
   diagnostics), ``dsph_version``, and ``checksum/<dataset>`` for every particle dataset;
 - ``slab_bounds``: the writer's slab boundaries (after any rebalancing);
@@ -130,6 +131,37 @@ def list_checkpoints(directory: Path) -> list[Path]:
         return []
     found = [p for p in directory.iterdir() if _NAME.match(p.name)]
     return sorted(found, key=lambda p: int(_NAME.match(p.name).group(1)))
+
+
+def checkpoint_run_id(path: Path) -> str | None:
+    """The run id a checkpoint was written by (None: unreadable, or written before run ids);
+    serial, attributes only."""
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            value = f.attrs.get("run_id")
+    except OSError:
+        return None
+    return None if value is None else str(value)
+
+
+def restart_candidates(path: Path, run_id: str | None) -> list[Path]:
+    """Checkpoints to restart from, newest first: the file itself and the older ones beside it,
+    or the checkpoints of a directory; with run_id, none that another run wrote (a file whose
+    run id cannot be read stays, so that reading it says what is wrong with it)."""
+    chosen = resolve_restart_path(path)
+    found = list_checkpoints(chosen.parent)
+    if chosen in found:
+        found = found[:found.index(chosen) + 1]
+    else:
+        found = [chosen]
+    if run_id is not None:
+        found = [p for p in found if checkpoint_run_id(p) in (run_id, None)]
+        if not found:
+            raise CheckpointError(f"--restart {path}: no checkpoint there belongs to run "
+                                  f"{run_id}, the run of its output directory")
+    return found[::-1]
 
 
 def resolve_restart_path(path: Path) -> Path:
