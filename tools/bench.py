@@ -33,13 +33,11 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from mpi4py import MPI
 
-from mpi4py import MPI  # noqa: E402
-
-from dsph.config import resolve  # noqa: E402
-from dsph.io.checkpoint import write_checkpoint  # noqa: E402
-from dsph.run import setup  # noqa: E402
+from dsph.config import resolve
+from dsph.io.checkpoint import write_checkpoint
+from dsph.run import setup
 
 CASES = {
     # 316^2 = 99,856 particles, Wendland C4

@@ -23,7 +23,6 @@ run so far): how long runs (D/dx = 40: about 12 h of one core per angle) are get
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 from concurrent.futures import ThreadPoolExecutor
@@ -31,18 +30,13 @@ from pathlib import Path
 
 import numpy as np
 
+from dsph import study
+from dsph.cases.capillary_rise import jurin_height, lowest_meniscus_point
+from dsph.config import load
+from dsph.io.diagnostics import read_diagnostics
+from dsph.physics.kernels import kernel_spec
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-import points  # noqa: E402
-
-from dsph.cases.capillary_rise import (  # noqa: E402
-    jurin_height,
-    late_means,
-    lowest_meniscus_point,
-)
-from dsph.config import load  # noqa: E402
-from dsph.physics.kernels import kernel_spec  # noqa: E402
 
 CASE = ROOT / "runs/capillary_rise.toml"
 
@@ -62,7 +56,7 @@ def point_sets(theta: float, args) -> list[str]:
 
 
 def run_point(theta: float, args) -> dict:
-    where = points.run_point(CASE, point_sets(theta, args), args.out / f"theta{theta:g}")
+    where = study.run_point(CASE, point_sets(theta, args), args.out / f"theta{theta:g}")
     v = json.loads((where / "validation.json").read_text())
     exact = v["h_min_exact"]
     h_min = v["lowest_gap_meniscus_late_mean"]
@@ -94,19 +88,18 @@ def status(out: Path) -> str:
                                       cfg["non_wetting"]["density"],
                                       -cfg["body_force"]["acceleration"][1],
                                       cfg["capillary_rise"]["gap"])
-        with open(diag) as f:
-            rows = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(f)]
-        if not rows:
+        rows = read_diagnostics(diag)
+        if not len(rows):
             continue
-        late = late_means(rows, ("lowest_gap_meniscus_above_free_level",
-                                 "lowest_gap_meniscus", "outer_contact_angle"))
+        late = rows.late_means(("lowest_gap_meniscus_above_free_level",
+                                "lowest_gap_meniscus", "outer_contact_angle"))
         h0 = late["lowest_gap_meniscus_above_free_level_late_mean"]
         far = late["lowest_gap_meniscus_late_mean"]
         support = (kernel_spec(cfg["sph"]["kernel"]).support * cfg["sph"]["h_over_dx"]
                    * cfg["capillary_rise"]["gap"] / cfg["capillary_rise"]["resolution"])
         lines.append(
-            f"| {theta:g} | {cfg['capillary_rise']['resolution']} | {rows[-1]['time']:.3f} | "
-            f"{'yes' if points.completed(where) else 'no'} | {1e3 * h0:.2f} +- "
+            f"| {theta:g} | {cfg['capillary_rise']['resolution']} | {rows['time'][-1]:.3f} | "
+            f"{'yes' if study.completed(where) else 'no'} | {1e3 * h0:.2f} +- "
             f"{1e3 * late['lowest_gap_meniscus_above_free_level_late_std']:.2f} | "
             f"{100 * (h0 / exact - 1):+.1f} % | {(h0 - exact) / support:+.2f} | "
             f"{1e3 * far:.2f} | "
@@ -160,7 +153,7 @@ def main() -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     with ThreadPoolExecutor(args.jobs) as pool:
         rows = list(pool.map(lambda t: run_point(t, args), args.angles))
-    points.write_csv(rows, args.out / "capillary_rise.csv")
+    study.write_csv(rows, args.out / "capillary_rise.csv")
     gap = load(CASE, args.set)["capillary_rise"]["gap"]
     lines = ["| theta | H_min^eq / D | H_min / D (far level) | error | error / D | "
              "H_min / D (H_0) | error | theta_outer |", "|---|---|---|---|---|---|---|---|"]

@@ -17,14 +17,13 @@ import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from dsph import study
 
-import points  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def run_point(kernel: str, n: int, args) -> dict:
-    where = points.run_point(ROOT / "runs/droplet.toml", [
+    where = study.run_point(ROOT / "runs/droplet.toml", [
         f"sph.kernel={kernel}", f"droplet.resolution={n}", f"case.dim={args.dim}",
         f"time.t_end={args.t_end!r}", *args.set], args.out / f"{kernel}_{n}")
     v = json.loads((where / "validation.json").read_text())
@@ -82,7 +81,7 @@ def main() -> int:
     study = [(k, n) for k in args.kernels for n in args.resolutions]
     with ThreadPoolExecutor(args.jobs) as pool:
         rows = list(pool.map(lambda p: run_point(p[0], p[1], args), study))
-    points.write_csv(rows, args.out / "droplet_study.csv")
+    study.write_csv(rows, args.out / "droplet_study.csv")
     lines = ["| kernel | R/dx | P_C^va error | P_C^va bulk error | P_C^sa error | kinetic energy"
              " | Ca spurious |", "|---|---|---|---|---|---|---|"]
     for r in rows:

@@ -31,13 +31,11 @@ from pathlib import Path
 
 import numpy as np
 
+from dsph import study
+from dsph.cases.layered_flow import yiotis
+from dsph.run import completed
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-import points  # noqa: E402
-
-from dsph.cases.layered_flow import yiotis  # noqa: E402
-from dsph.run import completed  # noqa: E402
 
 MU_MIN = 1e-3
 
@@ -54,7 +52,7 @@ def point_dir(out: Path, m: float, s_n: float) -> Path:
 
 def run_point(m: float, s_n: float, n: int, out: Path, t_end: float = 50.0) -> dict:
     mu_w, mu_n = viscosities(m)
-    where = points.run_point(ROOT / "runs/layered_flow.toml", [
+    where = study.run_point(ROOT / "runs/layered_flow.toml", [
         f"fluid.viscosity={mu_w!r}", f"non_wetting.viscosity={mu_n!r}",
         f"layered_flow.saturation_n={s_n!r}", f"layered_flow.resolution={n}",
         f"time.t_end={t_end!r}"], point_dir(out, m, s_n))
@@ -110,7 +108,7 @@ def plot(rows: list[dict], path: Path) -> None:
 
 def tabulate(rows: list[dict], out: Path) -> str:
     """Write OUT/layered_flow.csv, .md and relative_permeability.png; returns the table."""
-    points.write_csv(rows, out / "layered_flow.csv")
+    study.write_csv(rows, out / "layered_flow.csv")
     lines = ["| M | S_n (requested) | S_n | k_r,n | exact | error | k_r,w | exact | error |",
              "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:

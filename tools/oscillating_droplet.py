@@ -28,13 +28,11 @@ from pathlib import Path
 
 import numpy as np
 
+from dsph import study
+from dsph.cases.droplet import rayleigh_period
+from dsph.config import load
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-import points  # noqa: E402
-
-from dsph.cases.droplet import rayleigh_period  # noqa: E402
-from dsph.config import load  # noqa: E402
 
 CASE = ROOT / "runs/oscillating_droplet.toml"
 
@@ -44,7 +42,7 @@ def run_point(sigma: float, args) -> dict:
     t_end = args.periods * rayleigh_period(cfg["droplet"]["radius"],
                                            cfg["non_wetting"]["density"], sigma)
     u0 = args.u0 * math.sqrt(sigma)
-    where = points.run_point(CASE, [
+    where = study.run_point(CASE, [
         f"tension.wn={sigma!r}", f"droplet.box={args.box!r}", f"time.t_end={t_end!r}",
         f"droplet.u0={u0!r}", *args.set], args.out / f"sigma{sigma:g}")
     v = json.loads((where / "validation.json").read_text())
@@ -87,7 +85,7 @@ def main() -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     with ThreadPoolExecutor(args.jobs) as pool:
         rows = list(pool.map(lambda s: run_point(s, args), args.tensions))
-    points.write_csv(rows, args.out / "oscillating_droplet.csv")
+    study.write_csv(rows, args.out / "oscillating_droplet.csv")
     lines = ["| sigma [N/m] | period [s] | +- (1 s.e.) | Rayleigh [s] | error |",
              "|---|---|---|---|---|"]
     for r in rows:

@@ -24,18 +24,16 @@ import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+from dsph import study
+from dsph.analysis.references import sc_spheres_k_over_d2
+from dsph.geometry.sphere_packing import porosity_range
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-import points  # noqa: E402
-
-from dsph.analysis.references import sc_spheres_k_over_d2  # noqa: E402
-from dsph.geometry.sphere_packing import porosity_range  # noqa: E402
 
 
 def run_point(lattice: str, phi: float, n: int, out: Path) -> dict:
     name = f"{lattice}_{phi:g}_{n}"
-    where = points.run_point(ROOT / "runs/sphere_packing.toml", [
+    where = study.run_point(ROOT / "runs/sphere_packing.toml", [
         f"sphere_packing.lattice={lattice}", f"sphere_packing.porosity={phi}",
         f"sphere_packing.resolution={n}"], out / name, log=out / f"{name}.log")
     result = where / "validation.json"
@@ -64,7 +62,7 @@ def main() -> int:
              for phi in args.porosities if porosity_range(lat)[0] < phi < 1.0]
     with ThreadPoolExecutor(args.jobs) as pool:
         rows = list(pool.map(lambda p: run_point(*p, args.out), table))
-    points.write_csv(rows, args.out / "permeability_table.csv")
+    study.write_csv(rows, args.out / "permeability_table.csv")
     lines = ["| lattice | phi | L/dx | phi (particles) | k/D^2 SPH | Carman-Kozeny | "
              "Zick & Homsy | SPH / Z&H - 1 | Re | Ma |", "|" + "---|" * 10]
     for r in rows:

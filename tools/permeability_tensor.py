@@ -6,7 +6,7 @@ k_ij = mu q_i / (rho g) (4.4), its symmetric part, asymmetry and principal value
     .venv/bin/python tools/permeability_tensor.py CASE.toml [--out DIR] [--set key=value ...]
         [--mpi N]
 
-Each direction runs in OUT/drive_<axis> and is not run again once its validation.json exists.
+Each direction runs in OUT/drive_<axis> and is not run again once it holds a final result.
 Writes OUT/permeability_tensor.json. The case should stop at steady state ([steady] window).
 """
 
@@ -14,19 +14,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from dsph import study
+from dsph.analysis.permeability import tensor_from_columns
+from dsph.cases import make_case
+from dsph.config import load
 
-from dsph.analysis.permeability import tensor_from_columns  # noqa: E402
-from dsph.cases import make_case  # noqa: E402
-from dsph.config import load  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -44,18 +42,10 @@ def main(argv: list[str] | None = None) -> int:
     columns = []
     for axis in range(case.dim):
         where = args.out / f"drive_{'xyz'[axis]}"
-        if not (where / "validation.json").exists():
-            acc = [0.0] * case.dim
-            acc[axis] = case.g
-            cmd = ([] if args.mpi == 1 else ["mpiexec", "-n", str(args.mpi)]) + [
-                str(ROOT / ".venv/bin/dsph"), "run", str(args.case), "--out", str(where)]
-            for item in [*args.set, f"body_force.acceleration={acc!r}"]:
-                cmd += ["--set", item]
-            where.mkdir(parents=True, exist_ok=True)
-            with open(where / "run.log", "w") as log:
-                subprocess.run(cmd, check=True, stdout=log, stderr=subprocess.STDOUT,
-                               env={**os.environ, "OMP_NUM_THREADS": "1",
-                                    "NUMBA_NUM_THREADS": "1"})
+        acc = [0.0] * case.dim
+        acc[axis] = case.g
+        study.run_point(args.case, [*args.set, f"body_force.acceleration={acc!r}"], where,
+                        log=where / "run.log", ranks=args.mpi)
         v = json.loads((where / "validation.json").read_text())
         # column j: the permeability along the drive and the transverse k_ij of that run
         columns.append([v["permeability"] if a == axis else v[f"k_{'xyz'[a]}{'xyz'[axis]}"]

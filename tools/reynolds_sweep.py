@@ -28,9 +28,7 @@ exponent}.png.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -38,14 +36,15 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from dsph import study
+from dsph.analysis import filtration
+from dsph.analysis.tortuosity import streamline_tortuosity, velocity_grid
+from dsph.cases import make_case
+from dsph.config import load
+from dsph.io.diagnostics import read_diagnostics
+from dsph.run import derived_numbers
 
-from dsph.analysis import filtration  # noqa: E402
-from dsph.analysis.tortuosity import streamline_tortuosity, velocity_grid  # noqa: E402
-from dsph.cases import make_case  # noqa: E402
-from dsph.config import load  # noqa: E402
-from dsph.run import completed, derived_numbers  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def point_settings(args, case, g: float, k: float) -> dict[str, float]:
@@ -75,7 +74,7 @@ def run_point(args, case, index: int, g: float, k: float,
     """Run (or continue) one point; `start`: the previous point's output directory and the
     factor by which to scale its velocities, to start from its developed flow."""
     where = args.out / f"point_{index:02d}"
-    if completed(where):
+    if study.completed(where):
         return where
     s = point_settings(args, case, g, k)
     acc = [0.0] * case.dim
@@ -83,22 +82,8 @@ def run_point(args, case, index: int, g: float, k: float,
     sets = [f"body_force.acceleration=[{', '.join(repr(a) for a in acc)}]",
             f"steady.window={s['window']!r}", f"time.t_end={s['t_end']!r}",
             f"output.diagnostics_interval={s['diag']!r}", *args.set]
-    cmd = ([] if args.mpi == 1 else ["mpiexec", "-n", str(args.mpi)]) + [
-        str(ROOT / ".venv/bin/dsph"), "run", str(args.case), "--out", str(where)]
-    for item in sets:
-        cmd += ["--set", item]
-    ckpts = sorted((where / "checkpoints").glob("ckpt_*.h5")) if where.exists() else []
-    if ckpts:
-        cmd += ["--restart", str(where / "checkpoints")]
-    elif start is not None:
-        cmd += ["--initial-state", str(start[0] / "checkpoints"),
-                "--velocity-scale", repr(start[1])]
-    where.mkdir(parents=True, exist_ok=True)
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
-    with open(where / "sweep.log", "a") as log:
-        print(f"point {index}: g = {g:.4g} m/s^2 ({' '.join(cmd)})", file=log, flush=True)
-        subprocess.run(cmd, check=True, stdout=log, stderr=subprocess.STDOUT, env=env)
-    return where
+    return study.run_point(args.case, sets, where, log=where / "sweep.log", ranks=args.mpi,
+                           start=start, header=f"point {index}: g = {g:.4g} m/s^2")
 
 
 def streamline_t(case, where: Path) -> tuple[float, int, int]:
@@ -121,16 +106,11 @@ def last_window(where: Path) -> dict[str, float]:
     """Means over the last steady-state window of diagnostics.csv, and the relative spread
     (max - min) / mean of the permeability there: a flow that has settled only to within its
     fluctuations is reported by its average, with the size of the fluctuations."""
-    with open(where / "diagnostics.csv") as f:
-        rows = list(csv.DictReader(f))
     cfg = load(where / "case.toml")
-    t_last = float(rows[-1]["time"])
-    start = t_last - cfg["steady"]["window"] * (1 + 1e-9)  # the row at the window's start too
-    tail = [r for r in rows if float(r["time"]) >= start]
-    keys = ("q_1", "permeability", "drag_form", "drag_skin", "drag_total", "tortuosity_bound",
-            "mach", "max_density_error")
-    mean = {k: float(np.mean([float(r[k]) for r in tail])) for k in keys}
-    k = np.array([float(r["permeability"]) for r in tail])
+    tail = read_diagnostics(where).last_window(cfg["steady"]["window"])
+    mean = tail.means(("q_1", "permeability", "drag_form", "drag_skin", "drag_total",
+                       "tortuosity_bound", "mach", "max_density_error"))
+    k = tail["permeability"]
     mean["k_spread"] = float((k.max() - k.min()) / abs(k.mean()))
     mean["rows"] = len(tail)
     return mean
@@ -149,7 +129,8 @@ def collect(case, where: Path) -> dict[str, float]:
             "T": T, "T_M": m["tortuosity_bound"], "streamlines": used,
             "recirculating": excluded, "mach": m["mach"],
             "density_deviation": m["max_density_error"], "time": v["time"],
-            "stopped_by": s.get("stopped_by"), "steps": s.get("steps")}
+            "stopped_by": s.get("stopped_by"), "final": s.get("final"),
+            "steps": s.get("steps")}
 
 
 def plots(rows: list[dict], fits: dict, case, out: Path) -> None:
@@ -255,10 +236,7 @@ def main() -> int:
               f"Ma {row['mach']:.3g}, {row['stopped_by']}", flush=True)
     if not rows:
         return 1
-    with open(args.out / "sweep.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    study.write_csv(rows, args.out / "sweep.csv")
     if len(rows) >= 4:
         q = np.array([r_["q_1"] for r_ in rows])
         J = np.array([r_["J_1"] for r_ in rows])

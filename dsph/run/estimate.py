@@ -2,9 +2,8 @@
 little memory), steps to t_end, memory and wall time from measured figures; and the refusal
 of a run whose particles cannot fit the memory of the machine.
 
-The figures are peak resident memory per particle and particle-steps per second per core of
-tools/bench.py's cases (docs/performance.md); memory is taken as a fixed part per process
-plus a part per particle, the time as perfect scaling over the ranks (an optimistic bound).
+Memory is a fixed part per process plus a part per particle, time perfect scaling of a
+measured rate per core over the ranks (an optimistic bound).
 """
 
 from __future__ import annotations
@@ -19,18 +18,21 @@ from mpi4py import MPI
 from dsph.cases import Case
 from dsph.config import Config
 
-# per particle: the marginal resident memory (peak, set-up and stepping) and the step rate of
-# one core, for tools/bench.py's 2D, 3D and 2D two-phase cases on one rank; 3D two-phase is
-# scaled from 3D by the 2D two-phase / 2D ratio
-BYTES_PER_PARTICLE = {"2d": 4100.0, "3d": 5900.0, "2d-two-phase": 11200.0}
-BYTES_PER_PARTICLE["3d-two-phase"] = (BYTES_PER_PARTICLE["3d"] * BYTES_PER_PARTICLE["2d-two-phase"]
-                                      / BYTES_PER_PARTICLE["2d"])
-BYTES_PER_PROCESS = 250e6  # interpreter, numba, MPI, HDF5, compiled kernels
-STEPS_PER_SECOND_PER_CORE = {"2d": 2.0e5, "3d": 6.0e4, "2d-two-phase": 6.0e4}
+# Measured 2026-12-16 on the 2-vCPU development machine (shared, so the rates are low
+# bounds), one rank, tools/bench.py's cases at two sizes each: peak resident memory
+# = BYTES_PER_PROCESS (interpreter, numba, MPI, HDF5 and compiling the kernels) + the slope
+# per particle (2D 1e5 -> 4e5 particles: 359 -> 801 MB; 3D 2.7e4 -> 2.0e5: 353 -> 1134 MB;
+# 2D two-phase 1e5 -> 4e5: 371 -> 720 MB, taken at the single-phase figure); step rates of
+# the 1e5-particle 2D cases over 20 steps and of the 2e5-particle 3D case over 5 steps.
+# 3D two-phase is taken as 3D, at the two-phase / single-phase ratio of 2D for the rate.
+BYTES_PER_PARTICLE = {"2d": 1500.0, "3d": 4600.0, "2d-two-phase": 1500.0,
+                      "3d-two-phase": 4600.0}
+BYTES_PER_PROCESS = 300e6
+STEPS_PER_SECOND_PER_CORE = {"2d": 6.0e5, "3d": 4.4e4, "2d-two-phase": 1.2e5}
 STEPS_PER_SECOND_PER_CORE["3d-two-phase"] = (
     STEPS_PER_SECOND_PER_CORE["3d"] * STEPS_PER_SECOND_PER_CORE["2d-two-phase"]
     / STEPS_PER_SECOND_PER_CORE["2d"])
-FIGURES_FROM = "tools/bench.py, 1 rank"
+FIGURES_FROM = "measured with tools/bench.py's cases on a 2-vCPU machine, 1 rank"
 
 COUNT_LIMIT = 100_000_000  # lattice sites beyond which particles are not counted one by one
 SITES_PER_SLAB = 2_000_000  # counting builds the case in slabs of at most this many sites

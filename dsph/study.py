@@ -1,0 +1,67 @@
+"""What the study tools (tools/*.py) share: one `dsph run` per point of a study, skipped when
+the point holds a final result, continued from its own newest checkpoint when it was stopped
+before (signal, --max-steps, failure), started afresh otherwise; and the CSV table of the
+results."""
+
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from dsph.io.checkpoint import list_checkpoints
+from dsph.run import completed
+
+CHECKPOINTS = "checkpoints"
+
+
+def dsph_command(ranks: int = 1) -> list[str]:
+    """`dsph` of the installed package, under mpiexec for more than one rank."""
+    base = [sys.executable, "-m", "dsph.cli"]
+    return base if ranks == 1 else ["mpiexec", "-n", str(ranks), *base]
+
+
+def point_command(case: Path, sets: list[str], where: Path, ranks: int = 1,
+                  start: tuple[Path, float] | None = None) -> list[str]:
+    """The command line that runs (or continues) one point in `where`. `start`: another
+    point's output directory and a velocity factor, to start from its particles (used only
+    while the point has no checkpoint of its own)."""
+    cmd = dsph_command(ranks) + ["run", str(case), "--out", str(where)]
+    for item in sets:
+        cmd += ["--set", item]
+    if list_checkpoints(where / CHECKPOINTS):
+        cmd += ["--restart", str(where / CHECKPOINTS)]
+    else:
+        cmd += ["--overwrite"]  # what an attempt that never checkpointed left goes
+        if start is not None:
+            cmd += ["--initial-state", str(start[0] / CHECKPOINTS),
+                    "--velocity-scale", repr(start[1])]
+    return cmd
+
+
+def run_point(case: Path, sets: list[str], where: Path, log: Path | None = None,
+              ranks: int = 1, start: tuple[Path, float] | None = None,
+              header: str | None = None) -> Path:
+    """Run `case` with the --set items into `where` unless it holds a final result there;
+    the output goes to `log` (default where/point.log), after `header` if given. Raises
+    subprocess.CalledProcessError when the run fails."""
+    where = Path(where)
+    if completed(where):
+        return where
+    cmd = point_command(case, sets, where, ranks, start)
+    where.mkdir(parents=True, exist_ok=True)
+    with open(log or where / "point.log", "a") as out:
+        if header:
+            print(f"{header} ({' '.join(cmd)})", file=out, flush=True)
+        subprocess.run(cmd, check=True, stdout=out, stderr=subprocess.STDOUT,
+                       env={**os.environ, "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"})
+    return where
+
+
+def write_csv(rows: list[dict], path: Path) -> None:
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
