@@ -163,7 +163,7 @@ def _load(path: str, overrides: list[str]):
 def _check(comm, cfg, limits, ranks: int | None) -> None:
     from dsph.cases import make_case
     from dsph.config import ConfigError
-    from dsph.run import derived_numbers, estimate
+    from dsph.run import derived_numbers, estimate_cost
 
     if ranks is not None and ranks < 1:
         raise ConfigError(f"--ranks: must be >= 1, got {ranks}")
@@ -175,7 +175,7 @@ def _check(comm, cfg, limits, ranks: int | None) -> None:
     print("# derived")
     for k, v in derived.items():
         print(f"# derived {k} = {v:.6g}")
-    cost = estimate(cfg, case, limits.last_step(derived["dt"]), ranks or comm.Get_size())
+    cost = estimate_cost(cfg, case, limits.last_step(derived["dt"]), ranks or comm.Get_size())
     print("# cost")
     for line in cost.lines():
         print(f"# {line}")

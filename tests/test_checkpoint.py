@@ -3,9 +3,12 @@ the command line as a user runs them (one rank; the two-rank cases are in tests/
 
 import json
 import os
+import queue
+import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -27,6 +30,53 @@ def dsph(*args, **kw) -> subprocess.CompletedProcess:
 def start(*args) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "dsph.cli", *args], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+class Running:
+    """A dsph process whose stderr is read line by line, so a test can wait for a line (with
+    a bounded timeout) instead of sleeping for a guessed time."""
+
+    def __init__(self, cmd: list[str]) -> None:
+        self.proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL,
+                                     stderr=subprocess.PIPE, text=True)
+        self.lines: list[str] = []
+        self._new: queue.Queue[str | None] = queue.Queue()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        for line in self.proc.stderr:
+            self.lines.append(line)
+            self._new.put(line)
+        self._new.put(None)
+
+    def wait_for(self, pattern: str, timeout: float = 180.0) -> str:
+        deadline = time.monotonic() + timeout
+        while (left := deadline - time.monotonic()) > 0:
+            try:
+                line = self._new.get(timeout=left)
+            except queue.Empty:
+                break
+            if line is None:
+                break
+            if re.search(pattern, line):
+                return line
+        raise AssertionError(f"no line matching {pattern!r} within {timeout} s; stderr:\n"
+                             + "".join(self.lines))
+
+    def finish(self, timeout: float = 120.0) -> tuple[int, str]:
+        code = self.proc.wait(timeout=timeout)
+        self._reader.join(timeout=10)
+        return code, "".join(self.lines)
+
+
+def dsph_running(*args) -> Running:
+    return Running([sys.executable, "-m", "dsph.cli", *args])
+
+
+def rows_by_step(path: Path) -> tuple[list[str], list[int]]:
+    lines = path.read_text().splitlines()
+    return lines, [int(ln.split(",")[0]) for ln in lines[1:]]
 
 
 def by_id(path: Path) -> dict[str, np.ndarray]:
@@ -56,9 +106,24 @@ def test_restart_continues_bit_for_bit_and_counts_steps_from_zero(straight, tmp_
     b = by_id(tmp_path / "checkpoints" / "ckpt_00000300.h5")
     for name in ("x", "u", "x_ref", "id", "kind"):
         assert np.array_equal(a[name], b[name]), name
-    # the restarted run's diagnostics continue the interrupted run's rows without a gap
-    rows = (tmp_path / "diagnostics.csv").read_text().splitlines()
-    assert rows[0].startswith("step,time,dt")
+
+
+def test_restart_in_place_rewrites_the_diagnostics_without_gap_or_duplicate(tmp_path):
+    """A run continued in its own directory from step 100 drops the rows the first attempt
+    wrote after 100 and computes them again: the file equals the uninterrupted run's."""
+    sets = ["--set", "checkpoint.interval_steps=100", "--set", "checkpoint.keep=5",
+            "--set", "output.diagnostics_interval=0.012"]  # a row every 10 steps
+    res = dsph("run", str(POIS), "--out", str(tmp_path), "--max-steps", "300", *sets)
+    assert res.returncode == 0, res.stderr
+    reference, reference_steps = rows_by_step(tmp_path / "diagnostics.csv")
+    res = dsph("run", str(POIS), "--out", str(tmp_path), "--max-steps", "300", *sets,
+               "--restart", str(tmp_path / "checkpoints" / "ckpt_00000100.h5"))
+    assert res.returncode == 0, res.stderr
+    lines, steps = rows_by_step(tmp_path / "diagnostics.csv")
+    assert len(set(steps)) == len(steps) and steps == sorted(steps)
+    assert steps == list(range(0, 301, 10))
+    assert steps == reference_steps
+    assert lines == reference  # every value, bit for bit (repr of the floats)
 
 
 def test_run_json_records_versions_command_and_case(straight):
@@ -94,21 +159,46 @@ def test_checkpoint_of_another_case_is_refused_naming_the_key(straight, tmp_path
     assert "written by a different case ([fluid] viscosity: checkpoint" in res.stderr
 
 
-def test_sigterm_writes_a_final_checkpoint_and_exits_cleanly(tmp_path):
-    proc = start("run", str(POIS), "--out", str(tmp_path), "--set", "time.t_end=1000",
-                 "--set", "output.progress_interval=0.5")
-    deadline = time.time() + 120
-    while time.time() < deadline and not (tmp_path / "snapshots" / "snap_00000000.h5").exists():
-        time.sleep(0.2)
-    time.sleep(2.0)
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 0, err
+PROGRESS = r"INFO step \d+/\d+ "  # the progress line: the time loop is running
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_stop_signal_writes_a_final_checkpoint_and_exits_cleanly(tmp_path, sig):
+    """SIGTERM (a batch system) and SIGINT (Ctrl-C) alike: the step ends, a checkpoint is
+    written, the status is 0, summary.json says which signal and that the result is not
+    final, and a line says how to continue."""
+    run_ = dsph_running("run", str(POIS), "--out", str(tmp_path), "--set", "time.t_end=1000",
+                        "--set", "output.progress_interval=0.2")
+    run_.wait_for(PROGRESS)
+    run_.proc.send_signal(sig)
+    code, err = run_.finish()
+    assert code == 0, err
+    name = signal.Signals(sig).name
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["stopped_by"] == "signal SIGTERM"
+    assert summary["stopped_by"] == f"signal {name}" and summary["final"] is False
     newest = list_checkpoints(tmp_path / "checkpoints")[-1]
     assert newest.name == f"ckpt_{summary['steps']:08d}.h5" and summary["steps"] > 0
     assert is_loadable(newest)
+    assert f"stopped by {name} at step {summary['steps']}; continue with --restart" in err
+    if sig == signal.SIGINT:
+        assert "Ctrl-C: stopping after this step and writing a checkpoint" in err
+    assert "Traceback" not in err
+
+
+def test_a_second_ctrl_c_aborts_at_once(tmp_path):
+    # a case whose steps take long enough that the second Ctrl-C comes within the step
+    run_ = dsph_running("run", str(POIS), "--out", str(tmp_path), "--set", "time.t_end=1000",
+                        "--set", "poiseuille.resolution=120", "--set", "poiseuille.columns=120",
+                        "--set", "output.progress_interval=0.2")
+    run_.wait_for(PROGRESS)
+    run_.proc.send_signal(signal.SIGINT)
+    run_.wait_for("Ctrl-C: stopping after this step")
+    run_.proc.send_signal(signal.SIGINT)
+    code, err = run_.finish()
+    assert code == 130, err
+    assert "second Ctrl-C: aborting now, without a checkpoint" in err
+    assert "Traceback" not in err
+    assert not (tmp_path / "summary.json").exists()
 
 
 def test_sigkill_while_writing_leaves_the_previous_checkpoint_loadable(tmp_path):
@@ -119,15 +209,20 @@ def test_sigkill_while_writing_leaves_the_previous_checkpoint_loadable(tmp_path)
     ckdir = tmp_path / "checkpoints"
     killed_during_write = False
     for _attempt in range(5):
-        proc = start(*args)
-        deadline = time.time() + 180
-        while time.time() < deadline and len(list_checkpoints(ckdir)) < 1:
+        proc = start(*args, "--overwrite")  # each attempt replaces the one before
+        deadline = time.monotonic() + 180
+        while (time.monotonic() < deadline and proc.poll() is None
+               and len(list_checkpoints(ckdir)) < 1):
             time.sleep(0.05)
-        while time.time() < deadline:
+        # poll often: a checkpoint of this case is written in some 10 ms
+        while time.monotonic() < deadline and proc.poll() is None:
             if any(p.suffix == ".tmp" for p in ckdir.iterdir()):
                 os.kill(proc.pid, signal.SIGKILL)
                 break
-        proc.wait(timeout=60)
+            time.sleep(0.001)
+        if proc.poll() is None:
+            proc.kill()
+        proc.communicate(timeout=60)
         # it counts only if the half-written file is still there after the kill
         killed_during_write = any(p.suffix == ".tmp" for p in ckdir.iterdir())
         if killed_during_write:
@@ -153,16 +248,13 @@ def test_density_bound_stops_the_run_naming_step_rank_id_and_field(tmp_path):
 
 
 def test_sigterm_under_mpiexec_stops_both_ranks_at_the_same_step(tmp_path):
-    proc = subprocess.Popen(["mpiexec", "-n", "2", sys.executable, "-m", "dsph.cli", "run",
-                             str(POIS), "--out", str(tmp_path), "--set", "time.t_end=1000"],
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while time.time() < deadline and not (tmp_path / "snapshots" / "snap_00000000.h5").exists():
-        time.sleep(0.2)
-    time.sleep(2.0)
-    proc.send_signal(signal.SIGTERM)  # mpiexec forwards it to every rank
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 0, err
+    run_ = Running(["mpiexec", "-n", "2", sys.executable, "-m", "dsph.cli", "run",
+                    str(POIS), "--out", str(tmp_path), "--set", "time.t_end=1000",
+                    "--set", "output.progress_interval=0.2"])
+    run_.wait_for(PROGRESS)
+    run_.proc.send_signal(signal.SIGTERM)  # mpiexec forwards it to every rank
+    code, err = run_.finish()
+    assert code == 0, err
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["stopped_by"] == "signal SIGTERM"
     assert is_loadable(list_checkpoints(tmp_path / "checkpoints")[-1])

@@ -1,7 +1,9 @@
-"""Drivers take a run as done only when it ended at steady state or t_end; a run stopped by
-a signal is continued from its checkpoint instead (dsph.run.completed)."""
+"""Drivers take a run as done only when its result is final (it ended at steady state or
+t_end); a run stopped by a signal or --max-steps is continued from its checkpoint instead
+(dsph.run.completed, dsph.study)."""
 
 import csv
+import importlib.util
 import json
 import subprocess
 import sys
@@ -11,28 +13,57 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from dsph import study
+from dsph.cases import make_case
 from dsph.run import completed
 from tests.test_porous_flow import square_array
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
-import reynolds_sweep  # noqa: E402
-from reynolds_sweep import last_window  # noqa: E402
-
-from dsph.cases import make_case  # noqa: E402
+TOOLS = Path(__file__).resolve().parents[1] / "tools"
 
 
-@pytest.mark.parametrize("stopped_by, done", [("steady", True), ("end", True),
-                                               ("signal SIGTERM", False)])
-def test_a_run_is_completed_only_when_it_ended_normally(tmp_path, stopped_by, done):
+def tool(name: str):
+    """A tools/ script as a module (they are scripts, not a package)."""
+    spec = importlib.util.spec_from_file_location(f"tool_{name}", TOOLS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+reynolds_sweep = tool("reynolds_sweep")
+last_window = reynolds_sweep.last_window
+
+
+@pytest.mark.parametrize("stopped_by, final, done", [
+    ("steady", True, True), ("t_end", True, True), ("max_steps", False, False),
+    ("signal SIGTERM", False, False), ("end", None, False)])  # "end": before final existed
+def test_a_run_is_completed_only_when_its_result_is_final(tmp_path, stopped_by, final, done):
     (tmp_path / "validation.json").write_text("{}")
-    (tmp_path / "summary.json").write_text(json.dumps({"stopped_by": stopped_by}))
+    summary = {"stopped_by": stopped_by} | ({} if final is None else {"final": final})
+    (tmp_path / "summary.json").write_text(json.dumps(summary))
     assert completed(tmp_path) is done
 
 
 def test_a_run_without_results_is_not_completed(tmp_path):
     assert completed(tmp_path) is False
-    (tmp_path / "summary.json").write_text(json.dumps({"stopped_by": "steady"}))
+    (tmp_path / "summary.json").write_text(json.dumps({"stopped_by": "steady", "final": True}))
     assert completed(tmp_path) is False  # validation.json missing
+
+
+def test_the_point_runner_uses_the_installed_package_and_never_mixes_runs(tmp_path):
+    """A point without checkpoints of its own starts afresh (--overwrite clears what a failed
+    attempt left); one with checkpoints continues from them; neither names a path in the
+    source tree."""
+    case = tmp_path / "case.toml"
+    fresh = study.point_command(case, ["a.b=1"], tmp_path / "p")
+    assert fresh[:3] == [sys.executable, "-m", "dsph.cli"]
+    assert fresh[3:] == ["run", str(case), "--out", str(tmp_path / "p"), "--set", "a.b=1",
+                         "--overwrite"]
+    (tmp_path / "p" / "checkpoints").mkdir(parents=True)
+    (tmp_path / "p" / "checkpoints" / "ckpt_00000010.h5").write_bytes(b"")
+    again = study.point_command(case, [], tmp_path / "p", ranks=2)
+    assert again[:3] == ["mpiexec", "-n", "2"]
+    assert again[-2:] == ["--restart", str(tmp_path / "p" / "checkpoints")]
+    assert "--overwrite" not in again
 
 
 def test_sweep_reports_means_over_the_last_window(tmp_path):
@@ -58,7 +89,7 @@ def test_sweep_reports_means_over_the_last_window(tmp_path):
 def sweep_commands(monkeypatch, tmp_path, start):
     """The dsph command lines the sweep would run for one point (subprocess replaced)."""
     commands = []
-    monkeypatch.setattr(reynolds_sweep.subprocess, "run",
+    monkeypatch.setattr(study.subprocess, "run",
                         lambda cmd, **kw: commands.append(cmd) or subprocess.CompletedProcess(
                             cmd, 0))
     cfg = square_array(0.4, 40)
@@ -102,8 +133,7 @@ def test_capillary_rise_tool_starts_the_gap_column_at_jurins_height():
     """--start jurin fills the gap to H^eq = 2 sigma cos(theta) / ((rho_w - rho_n) g D)
     (0.01 N/m, 100 / 10 kg/m^3, g = 0.5 m/s^2, D = 10 mm: 3.849 D at 30 degrees); --start
     flat leaves the thesis' flat start. The jurin start also shapes the outer menisci."""
-    import capillary_rise
-
+    capillary_rise = tool("capillary_rise")
     args = Namespace(resolution=20, t_end=1.0, set=[], start="jurin")
     sets = capillary_rise.point_sets(30.0, args)
     fill = [s for s in sets if s.startswith("capillary_rise.gap_fill=")]
@@ -121,15 +151,14 @@ def test_capillary_rise_status_reports_the_last_quarter_of_an_unfinished_run(tmp
     """--status reads OUT/theta<angle>/diagnostics.csv of a run still going: the mean of the
     last quarter of its time against H_min^eq at the run's own parameters (30 degrees:
     37.05 mm), so a column that stands 2 % above it there reads +2.0 %, or +0.68 k h."""
-    import capillary_rise
-    from capillary_rise import CASE
-
     from dsph.cases.capillary_rise import lowest_meniscus_point
     from dsph.config import load
 
     where = tmp_path / "theta30"
     where.mkdir()
-    (where / "case.toml").write_text(load(CASE, ["tension.contact_angle=30.0"]).to_toml())
+    capillary_rise = tool("capillary_rise")
+    cfg = load(capillary_rise.CASE, ["tension.contact_angle=30.0"])
+    (where / "case.toml").write_text(cfg.to_toml())
     exact = lowest_meniscus_point(0.01, 30.0, 100.0, 10.0, 0.5, 0.01)
     with open(where / "diagnostics.csv", "w") as f:
         f.write("time,lowest_gap_meniscus_above_free_level,lowest_gap_meniscus,"
@@ -145,11 +174,13 @@ def test_capillary_rise_status_reports_the_last_quarter_of_an_unfinished_run(tmp
     support = 3.0 * 1.45 * 0.01 / 40  # quintic k h at D/dx = 40
     assert float(cells[6]) == pytest.approx(0.02 * exact / support, abs=0.006)
 
+
 def _layered_point(out: Path, m: float, s_n: float, kr_n_error: float, stopped_by: str,
                    resolution: int = 45) -> None:
     where = out / f"M{m:g}_S{s_n:g}"
     where.mkdir()
-    (where / "summary.json").write_text(json.dumps({"stopped_by": stopped_by}))
+    (where / "summary.json").write_text(json.dumps({
+        "stopped_by": stopped_by, "final": stopped_by in ("t_end", "steady")}))
     (where / "validation.json").write_text(json.dumps({
         "saturation_n": s_n + 0.022, "kr_n": 1.0 + kr_n_error, "kr_n_exact": 1.0,
         "kr_n_error": kr_n_error, "kr_w": 1.0, "kr_w_exact": 1.0, "kr_w_error": 0.0,
@@ -157,20 +188,33 @@ def _layered_point(out: Path, m: float, s_n: float, kr_n_error: float, stopped_b
 
 
 def test_layered_flow_collect_tabulates_the_completed_points_of_several_calls(tmp_path):
-    import layered_flow
-
-    _layered_point(tmp_path, 100.0, 0.8, -0.05, "end")
+    layered_flow = tool("layered_flow")
+    _layered_point(tmp_path, 100.0, 0.8, -0.05, "t_end")
     _layered_point(tmp_path, 0.01, 0.5, 0.01, "steady")
     _layered_point(tmp_path, 0.01, 0.9, 0.30, "steady")  # outside the 0.2 ... 0.8 band
     _layered_point(tmp_path, 10.0, 0.2, 0.50, "signal SIGTERM")  # interrupted: left out
+    _layered_point(tmp_path, 10.0, 0.3, 0.50, "max_steps")  # truncated: left out
     rows = layered_flow.collect(tmp_path)
     assert [(r["M"], r["S_n_target"]) for r in rows] == [(0.01, 0.5), (0.01, 0.9), (100.0, 0.8)]
     table = layered_flow.tabulate(rows, tmp_path)
     # the band is taken on the requested S_n, so 0.8 counts although the lattice gave 0.822
     assert "Largest error for requested 0.2 <= S_n <= 0.8: 5.00 % (M = 100" in table
-    assert (tmp_path / "relative_permeability.png").stat().st_size > 0
+    image = plt_image(tmp_path / "relative_permeability.png")
+    assert image.shape[:2] == (600, 750)  # figsize (5, 4) at 150 dpi
+    assert len(np.unique(image.reshape(-1, image.shape[2]), axis=0)) > 10  # not blank
+    fig = layered_flow.figure(rows)  # what was drawn: the markers at the tabulated points
+    markers = [ln for ln in fig.axes[0].lines if ln.get_marker() == "o"]
+    drawn = sorted(zip(np.concatenate([ln.get_xdata() for ln in markers]),
+                       np.concatenate([ln.get_ydata() for ln in markers]), strict=True))
+    assert drawn == sorted((r["S_n"], r["kr_n"]) for r in rows)
     with open(tmp_path / "layered_flow.csv") as f:
         assert len(list(csv.DictReader(f))) == 3
+
+
+def plt_image(path: Path) -> np.ndarray:
+    import matplotlib.image
+
+    return matplotlib.image.imread(path)
 
 
 def test_layered_flow_collect_refuses_a_mix_of_resolutions(tmp_path):

@@ -80,12 +80,18 @@ def result_row(m: float, s_n: float, where: Path) -> dict:
 
 
 def plot(rows: list[dict], path: Path) -> None:
-    import matplotlib
+    from dsph.io.validation import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    fig = figure(rows)
+    fig.savefig(path, dpi=150)
+    pyplot().close(fig)
 
-    fig, ax = plt.subplots(figsize=(5, 4))
+
+def figure(rows: list[dict]):
+    """k_r against S_n: closed forms (lines) and the SPH points (markers)."""
+    from dsph.io.validation import pyplot
+
+    fig, ax = pyplot().subplots(figsize=(5, 4))
     s = np.linspace(0.0, 1.0, 200)
     for k, m in enumerate(sorted({r["M"] for r in rows})):
         colour = f"C{k}"
@@ -102,8 +108,7 @@ def plot(rows: list[dict], path: Path) -> None:
     ax.set_ylim(1e-3, 1e2)
     ax.legend(fontsize=6)
     fig.tight_layout()
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
+    return fig
 
 
 def tabulate(rows: list[dict], out: Path) -> str:

@@ -13,11 +13,11 @@ from dsph.run.build import (
     setup,
     tension_matrix,
 )
-from dsph.run.estimate import ResourceError, estimate
+from dsph.run.estimate import ResourceError, estimate_cost
 from dsph.run.loop import FINAL_STOPS, OutputIOError, RunLimits, completed, run
 from dsph.run.outdir import OutputError
 
 __all__ = ["FINAL_STOPS", "InitialState", "OutputError", "OutputIOError", "ResourceError",
-           "RunLimits", "completed", "derived_numbers", "estimate", "fluid_phases",
+           "RunLimits", "completed", "derived_numbers", "estimate_cost", "fluid_phases",
            "load_initial_state", "load_restart", "numerics", "phase_properties", "run",
            "setup", "tension_matrix"]

@@ -104,7 +104,7 @@ def count_particles(case: Case, axis: int) -> tuple[int, bool]:
     return n, True
 
 
-def estimate(cfg: Config, case: Case, steps: int, ranks: int) -> Cost:
+def estimate_cost(cfg: Config, case: Case, steps: int, ranks: int) -> Cost:
     n, counted = count_particles(case, cfg["parallel"]["axis"])
     return Cost(particles=n, counted=counted, steps=steps, kind=cost_kind(cfg), ranks=ranks)
 
