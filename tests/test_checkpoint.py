@@ -162,7 +162,7 @@ def test_checkpoint_of_another_case_is_refused_naming_the_key(straight, tmp_path
 PROGRESS = r"INFO step \d+/\d+ "  # the progress line: the time loop is running
 
 
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
 def test_a_stop_signal_writes_a_final_checkpoint_and_exits_cleanly(tmp_path, sig):
     """SIGTERM (a batch system) and SIGINT (Ctrl-C) alike: the step ends, a checkpoint is
     written, the status is 0, summary.json says which signal and that the result is not

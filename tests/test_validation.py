@@ -22,17 +22,54 @@ def test_series_solution_limits():
     assert np.allclose(series_velocity(y, 1e4, 0.1, 1.0, 0.01, 1.0), steady, rtol=1e-12)
 
 
+class SavedFigures:
+    """Figures saved while it is active (matplotlib's Figure.savefig wrapped), to check the
+    data a case plotted, not only that a file appeared."""
+
+    def __enter__(self):
+        from matplotlib.figure import Figure
+
+        self.saved: dict[str, object] = {}
+        self._patch = pytest.MonkeyPatch()
+        original = Figure.savefig
+
+        def savefig(fig, path, *args, **kw):
+            self.saved[Path(path).name] = fig
+            return original(fig, path, *args, **kw)
+
+        self._patch.setattr(Figure, "savefig", savefig)
+        return self
+
+    def __exit__(self, *exc):
+        self._patch.undo()
+
+
+def decoded(path: Path) -> np.ndarray:
+    import matplotlib.image
+
+    return matplotlib.image.imread(path)
+
+
+def assert_picture(path: Path, size: tuple[int, int]) -> None:
+    """The PNG decodes to (height, width) pixels and is not blank."""
+    image = decoded(path)
+    assert image.shape[:2] == size
+    assert len(np.unique(image.reshape(-1, image.shape[2]), axis=0)) > 50
+
+
 @pytest.fixture(scope="module")
 def poiseuille(tmp_path_factory):
     """The acceptance case (L/dx = 20, quintic) run to t = 70 s, where the transient left is
     below 0.1 % of the peak speed."""
     out = tmp_path_factory.mktemp("poiseuille")
     cfg = load(ROOT / "runs" / "poiseuille.toml", ["output.snapshot_interval=35.0"])
-    return run(MPI.COMM_SELF, cfg, out, RunLimits(t_end=70.0, max_steps=None)), out
+    with SavedFigures() as figures:
+        summary = run(MPI.COMM_SELF, cfg, out, RunLimits(t_end=70.0, max_steps=None))
+    return summary, out, figures.saved["validation.png"]
 
 
 def test_poiseuille_transient_profiles_within_two_percent(poiseuille):
-    summary, _ = poiseuille
+    summary, _, _ = poiseuille
     times = [c["time_requested"] for c in summary["checks"]]
     assert times == [2.0, 10.0, 30.0]
     for c in summary["checks"]:
@@ -41,10 +78,26 @@ def test_poiseuille_transient_profiles_within_two_percent(poiseuille):
 
 
 def test_poiseuille_steady_centreline_within_one_percent(poiseuille):
-    summary, out = poiseuille
+    summary, out, figure = poiseuille
     assert summary["centreline_error"] < 0.01
     assert summary["profile_error_vs_series"] < 0.02
-    assert (out / "validation.png").stat().st_size > 10_000
+    assert_picture(out / "validation.png", (585, 780))  # (6, 4.5) in at 130 dpi
+    # the plot: the series at the check times (the steps nearest 2, 10, 30 s) and the end
+    # (70 s), and the SPH row means on top of each within 2 % of the peak speed
+    # g L^2 / (8 nu) = 1.25 m/s
+    lines = figure.axes[0].lines
+    series = [ln for ln in lines if ln.get_marker() in ("None", None, "")]
+    sph = [ln for ln in lines if ln.get_marker() == "o"]
+    assert len(series) == len(sph) == 4
+    times = [c["time"] for c in summary["checks"]] + [summary["time"]]
+    assert times == pytest.approx([2.0, 10.0, 30.0, 70.0], abs=2e-3)
+    for t, curve, points in zip(times, series, sph, strict=True):
+        y = curve.get_ydata()
+        assert np.allclose(curve.get_xdata(), series_velocity(y, t, 0.1, 1.0, 0.01, 1.0),
+                           rtol=0, atol=1e-12), t
+        expected = series_velocity(points.get_ydata(), t, 0.1, 1.0, 0.01, 1.0)
+        assert np.isfinite(points.get_xdata()).sum() >= 18, t  # rows across the gap
+        assert np.nanmax(np.abs(points.get_xdata() - expected)) < 0.02 * 1.25, t
     header = (out / "diagnostics.csv").read_text().splitlines()[0].split(",")
     assert header[:6] == ["step", "time", "dt", "kinetic_energy", "max_speed",
                           "max_density_error"]
@@ -56,11 +109,22 @@ def test_cavity_re100_low_resolution_against_ghia(tmp_path):
     centreline) and 0.05 U_lid (v on the horizontal one); measured 0.03-0.05 and 0.015."""
     cfg = load(ROOT / "runs" / "cavity.toml", ["cavity.resolution=30",
                                               "output.snapshot_interval=15.0"])
-    summary = run(MPI.COMM_SELF, cfg, tmp_path, RunLimits(t_end=15.0, max_steps=None))
+    with SavedFigures() as figures:
+        summary = run(MPI.COMM_SELF, cfg, tmp_path, RunLimits(t_end=15.0, max_steps=None))
     assert summary["ghia_rms_u"] < 0.07
     assert summary["ghia_rms_v"] < 0.05
     # the flow is driven by the lid: a still fluid would miss Ghia's profile by far more
-    assert (tmp_path / "validation.png").stat().st_size > 10_000
+    assert_picture(tmp_path / "validation.png", (650, 715))  # (5.5, 5) in at 130 dpi
+    # the plot: both SPH centrelines and Ghia's points of Re = 100 as tabulated
+    from dsph.cases.cavity import ghia_data
+
+    lines = {ln.get_label(): ln for ln in figures.saved["validation.png"].axes[0].lines}
+    ghia = ghia_data(100.0)
+    assert np.array_equal(lines["Ghia et al. (1982) u"].get_xdata(), ghia["u_vertical"][:, 1])
+    assert np.array_equal(lines["Ghia et al. (1982) v"].get_ydata(),
+                          ghia["v_horizontal"][:, 1])
+    u_line = lines["SPH $U_1(X_1=L/2)$"].get_xdata()
+    assert u_line.max() > 0.5 and u_line.min() < -0.1  # towards the lid, back below
 
 
 def test_snapshots_follow_the_contract_and_xdmf_points_at_them(poiseuille):
@@ -68,7 +132,7 @@ def test_snapshots_follow_the_contract_and_xdmf_points_at_them(poiseuille):
 
     import h5py
 
-    _, out = poiseuille
+    _, out, _ = poiseuille
     snaps = sorted((out / "snapshots").glob("snap_*.h5"))
     assert [s.name for s in snaps[:1]] == ["snap_00000000.h5"]
     assert len(snaps) == 3  # t = 0, 35, 70

@@ -41,6 +41,7 @@ class Output:
         self.diag_every = o["diagnostics_interval"] or t_end / 200.0
         self.next_snap = 0.0
         self.next_diag = 0.0
+        self.last_cadence_row = 0  # step of the newest row written at its interval
         self.snapshots: list[tuple[float, str, int, int]] = []
         self.diag = DiagnosticsFile(outdir / "diagnostics.csv", sim.rank)
         self.kernel = cfg["sph"]["kernel"]
@@ -50,7 +51,7 @@ class Output:
 
     def state(self) -> dict[str, Any]:
         return {"next_snap": self.next_snap, "next_diag": self.next_diag,
-                "snapshots": self.snapshots,
+                "snapshots": self.snapshots, "last_cadence_row": self.last_cadence_row,
                 "steady": None if self.steady is None else self.steady.state()}
 
     def restore(self, state: dict[str, Any]) -> None:
@@ -60,12 +61,16 @@ class Output:
         self.snapshots = [tuple(e) for e in state["snapshots"]]
         if self.steady is not None and state.get("steady"):
             self.steady.restore(state["steady"])
-        self.diag.resume(self.sim.step)
+        # a row forced by the end of the interrupted run (--max-steps) is not one of the
+        # series an uninterrupted run writes: it goes too
+        self.last_cadence_row = state.get("last_cadence_row", self.sim.step)
+        self.diag.resume(self.last_cadence_row)
 
     def due(self, final: bool = False) -> None:
         t = self.sim.time
         eps = 1e-9 * self.sim.num.dt
-        if final or t >= self.next_diag - eps:
+        on_cadence = t >= self.next_diag - eps
+        if final or on_cadence:
             row: dict[str, Any] = self.sim.diagnostics()
             if self.steady is not None:
                 row["energy_change"] = self.steady.update(t, row["kinetic_energy"])
@@ -75,6 +80,8 @@ class Output:
                     self.case.sample_volume(self.sim), self.sim.num.dim))
             row.update(self.case.diagnostics(self.sim))
             self.diag.write(row)
+            if on_cadence:
+                self.last_cadence_row = self.sim.step
             while self.next_diag <= t + eps:
                 self.next_diag += self.diag_every
         snap_due = self.snap_every is not None and t >= self.next_snap - eps

@@ -2,6 +2,7 @@
 the work without changing the physics. Run with
 ``mpiexec -n 2 python -m pytest --with-mpi tests/mpi``."""
 
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -14,9 +15,16 @@ from dsph.config import resolve
 from dsph.run import RunLimits, run, setup
 
 
-def shared_dir(comm: MPI.Comm) -> Path:
-    return Path(comm.bcast(tempfile.mkdtemp(prefix="dsph-restart-") if comm.rank == 0
+@pytest.fixture
+def shared_dir():
+    """A directory every rank writes into (tmp_path differs per rank), removed afterwards."""
+    comm = MPI.COMM_WORLD
+    path = Path(comm.bcast(tempfile.mkdtemp(prefix="dsph-restart-") if comm.rank == 0
                            else None))
+    yield path
+    comm.Barrier()
+    if comm.rank == 0:
+        shutil.rmtree(path, ignore_errors=True)
 
 
 def crossing_box(**extra):
@@ -56,11 +64,16 @@ def assert_same(a: dict, b: dict) -> None:
         assert np.array_equal(a[k], b[k]), (k, np.max(np.abs(a[k] - b[k])))
 
 
+def diagnostics_rows(out: Path) -> tuple[list[str], list[int]]:
+    lines = (out / "diagnostics.csv").read_text().splitlines()
+    return lines, [int(ln.split(",")[0]) for ln in lines[1:]]
+
+
 @pytest.mark.mpi(min_size=2)
-def test_restart_on_two_ranks_is_bit_for_bit():
+def test_restart_on_two_ranks_is_bit_for_bit(shared_dir):
     comm = MPI.COMM_WORLD
-    d = shared_dir(comm)
-    cfg = crossing_box()
+    d = shared_dir
+    cfg = crossing_box(output={"progress_interval": 1000.0, "diagnostics_interval": 0.025})
     go(comm, cfg, d / "straight", 300)
     go(comm, cfg, d / "split", 120)
     go(comm, cfg, d / "split", 300, restart=d / "split" / "checkpoints" / "ckpt_00000120.h5")
@@ -70,15 +83,23 @@ def test_restart_on_two_ranks_is_bit_for_bit():
     # particles crossed slab faces (24 columns, two slabs) and the periodic faces
     moved = np.abs(a["position"] - start["position"])
     assert (moved[:, 0] > 0.1).any() and (moved[:, 0] > 0.6).any()
+    # the continued run's diagnostics: the rows of the first part, then the new ones, no
+    # step missing or twice, every value that of the uninterrupted run
+    if comm.rank == 0:
+        lines, steps = diagnostics_rows(d / "split")
+        reference, reference_steps = diagnostics_rows(d / "straight")
+        assert steps == sorted(set(steps)) == reference_steps
+        assert min(steps) < 120 < max(steps) and len(steps) >= 6
+        assert lines == reference
 
 
 @pytest.mark.mpi(min_size=2)
-def test_checkpoint_moves_between_one_and_two_ranks():
+def test_checkpoint_moves_between_one_and_two_ranks(shared_dir):
     """Tolerance stated in the issue: 1e-9 relative; measured: bit-identical, because the
     pair sums run in an order that does not depend on the decomposition."""
     comm = MPI.COMM_WORLD
     solo = comm.Split(0 if comm.rank == 0 else MPI.UNDEFINED, 0)
-    d = shared_dir(comm)
+    d = shared_dir
     cfg = crossing_box()
     go(comm, cfg, d / "two", 220, )  # reference, two ranks all the way
     go(comm, cfg, d / "two_part", 120)
