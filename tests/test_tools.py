@@ -98,7 +98,9 @@ def sweep_commands(monkeypatch, tmp_path, start):
     args = Namespace(case=case_file, set=[], windows=3.0, viscous_times=4.0, mpi=1,
                      out=tmp_path / "sweep")
     case = make_case(cfg)
-    reynolds_sweep.run_point(args, case, 1, 0.01, case.geometry.permeability_estimate(), start)
+    with pytest.raises(study.NotFinal):  # the replaced dsph wrote no result
+        reynolds_sweep.run_point(args, case, 1, 0.01, case.geometry.permeability_estimate(),
+                                 start)
     return commands, case
 
 
@@ -225,3 +227,23 @@ def test_layered_flow_collect_refuses_a_mix_of_resolutions(tmp_path):
                           capture_output=True, text=True)
     assert done.returncode != 0
     assert "one table per resolution" in done.stderr
+
+
+def test_a_point_stopped_before_its_end_is_never_taken_as_a_result(monkeypatch, tmp_path):
+    """dsph exits 0 after --max-steps or a signal; the point runner still refuses the point,
+    and a tool's pool of points ends with one line naming it."""
+    where = tmp_path / "p"
+
+    def fake_run(cmd, **kw):
+        (where / "validation.json").write_text("{}")
+        (where / "summary.json").write_text(json.dumps({"stopped_by": "max_steps",
+                                                        "final": False}))
+        return subprocess.CompletedProcess(cmd, 0)
+
+    monkeypatch.setattr(study.subprocess, "run", fake_run)
+    with pytest.raises(study.NotFinal, match=r"/p: the run stopped before its end "
+                                             r"\(max_steps\)"):
+        study.run_point(tmp_path / "case.toml", [], where)
+    with pytest.raises(SystemExit, match="the run stopped before its end"):
+        with study.points_pool(1) as pool:
+            list(pool.map(lambda _: study.run_point(tmp_path / "case.toml", [], where), [0]))

@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -151,7 +150,7 @@ def main() -> int:
         print(status(args.out))
         return 0
     args.out.mkdir(parents=True, exist_ok=True)
-    with ThreadPoolExecutor(args.jobs) as pool:
+    with study.points_pool(args.jobs) as pool:
         rows = list(pool.map(lambda t: run_point(t, args), args.angles))
     study.write_csv(rows, args.out / "capillary_rise.csv")
     gap = load(CASE, args.set)["capillary_rise"]["gap"]

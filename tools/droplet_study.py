@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from dsph import study
@@ -78,9 +77,9 @@ def main() -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "out/droplet_study")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    study = [(k, n) for k in args.kernels for n in args.resolutions]
-    with ThreadPoolExecutor(args.jobs) as pool:
-        rows = list(pool.map(lambda p: run_point(p[0], p[1], args), study))
+    matrix = [(k, n) for k in args.kernels for n in args.resolutions]
+    with study.points_pool(args.jobs) as pool:
+        rows = list(pool.map(lambda p: run_point(p[0], p[1], args), matrix))
     study.write_csv(rows, args.out / "droplet_study.csv")
     lines = ["| kernel | R/dx | P_C^va error | P_C^va bulk error | P_C^sa error | kinetic energy"
              " | Ca spurious |", "|---|---|---|---|---|---|---|"]

@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -161,7 +160,7 @@ def main() -> int:
     else:
         args.out.mkdir(parents=True, exist_ok=True)
         matrix = [(m, s) for m in args.ratios for s in args.saturations]
-        with ThreadPoolExecutor(args.jobs) as pool:
+        with study.points_pool(args.jobs) as pool:
             rows = list(pool.map(
                 lambda p: run_point(p[0], p[1], args.resolution, args.out, args.t_end), matrix))
     print(tabulate(rows, args.out))

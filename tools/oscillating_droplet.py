@@ -23,7 +23,6 @@ import argparse
 import json
 import math
 import sys
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -83,7 +82,7 @@ def main() -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "out/oscillating_droplet_study")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    with ThreadPoolExecutor(args.jobs) as pool:
+    with study.points_pool(args.jobs) as pool:
         rows = list(pool.map(lambda s: run_point(s, args), args.tensions))
     study.write_csv(rows, args.out / "oscillating_droplet.csv")
     lines = ["| sigma [N/m] | period [s] | +- (1 s.e.) | Rayleigh [s] | error |",

@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from dsph import study
@@ -60,7 +59,7 @@ def main() -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     table = [(lat, phi, n) for n in args.resolution for lat in args.lattices
              for phi in args.porosities if porosity_range(lat)[0] < phi < 1.0]
-    with ThreadPoolExecutor(args.jobs) as pool:
+    with study.points_pool(args.jobs) as pool:
         rows = list(pool.map(lambda p: run_point(*p, args.out), table))
     study.write_csv(rows, args.out / "permeability_table.csv")
     lines = ["| lattice | phi | L/dx | phi (particles) | k/D^2 SPH | Carman-Kozeny | "

@@ -23,6 +23,7 @@ from dsph import study
 from dsph.analysis.permeability import tensor_from_columns
 from dsph.cases import make_case
 from dsph.config import load
+from dsph.io.jsonfile import write_json
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -55,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
               "asymmetry": t.asymmetry, "principal": t.principal.tolist(),
               "length_scale": case.geometry.length_scale,
               "k_over_D2": (t.k / case.geometry.length_scale**2).tolist()}
-    (args.out / "permeability_tensor.json").write_text(json.dumps(report, indent=2) + "\n")
+    write_json(args.out / "permeability_tensor.json", report)
     np.set_printoptions(precision=5)
     print(f"k [m^2] =\n{t.k}\nasymmetry {t.asymmetry:.2e}, principal values {t.principal}")
     return 0

@@ -42,6 +42,7 @@ from dsph.analysis.tortuosity import streamline_tortuosity, velocity_grid
 from dsph.cases import make_case
 from dsph.config import load
 from dsph.io.diagnostics import read_diagnostics
+from dsph.io.jsonfile import write_json
 from dsph.run import derived_numbers
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -227,6 +228,9 @@ def main() -> int:
             print(f"point {i} (target Re {re:g}) failed; see {args.out}/point_{i:02d}/"
                   f"sweep.log. Stopping the sweep here (higher Re may not be steady).")
             break
+        except study.NotFinal as err:
+            print(f"point {i} (target Re {re:g}): {err}. Stopping the sweep here.")
+            break
         row = collect(case, where)
         rows.append(row)
         k = row["k_A"]
@@ -246,7 +250,7 @@ def main() -> int:
         report = {law: {"parameters": f.parameters, "confidence_95": f.confidence,
                         "rms_log10_residual_sweep": f.rms_on(q, J, mu, rho),
                         "points_fitted": f.points} for law, f in fits.items()}
-        (args.out / "fits.json").write_text(json.dumps(report, indent=2) + "\n")
+        write_json(args.out / "fits.json", report)
         print(json.dumps(report, indent=2))
         plots(rows, fits, case, args.out)
     return 0

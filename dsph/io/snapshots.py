@@ -3,7 +3,8 @@
 Layout (DESIGN.md, "Contracts"): ``OUT/snapshots/snap_<step:08d>.h5`` with root attributes
 ``time, step, dim, dx, h, kernel``, ``kind_codes`` and ``phase_codes`` (what the integer
 codes mean, in words), ``fluid_phases`` and ``solid_phase`` (the phase code of the solid) and
-one row per particle in ``id, position, velocity, pressure, density, kind, phase``; ``OUT/snapshots.xdmf`` indexes the series for ParaView.
+one row per particle in ``id, position, velocity, pressure, density, kind, phase``;
+``OUT/snapshots.xdmf`` indexes the series for ParaView.
 Each rank writes its own rows at an offset given by an exclusive prefix sum of the counts.
 """
 

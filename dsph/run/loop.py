@@ -67,7 +67,7 @@ def run(comm: MPI.Comm, cfg: Config, outdir: Path, limits: RunLimits,
     continued = None if ckpt is None else ckpt.attrs.get("run_id")
     run_id = continued or new_run_id()
     prepare_outdir(comm, outdir, cfg["checkpoint"]["directory"],
-                   None if ckpt is None else run_id, overwrite, restart)
+                   None if ckpt is None else run_id, overwrite, restart, initial_state)
     initial = (load_initial_state(comm, cfg, initial_state, velocity_scale)
                if initial_state is not None else None)
     if ckpt is None and initial is None:

@@ -79,14 +79,15 @@ def clear_run(outdir: Path, checkpoint_dir: str) -> None:
 
 
 def prepare_outdir(comm: MPI.Comm, path: Path, checkpoint_dir: str, run_id: str | None,
-                   overwrite: bool, restart: Path | None) -> None:
+                   overwrite: bool, restart: Path | None, initial: Path | None = None) -> None:
     """Make path ready for a run: refuse one holding another run (unless overwrite, which
     clears it), allow the run it holds to continue (run_id: the id of the run being
-    continued), check it is writable. Rank 0 decides; every rank raises the same error."""
+    continued from `restart`), check it is writable. Rank 0 decides; every rank raises the
+    same error."""
     err = None
     if comm.Get_rank() == 0:
         try:
-            err = _check_outdir(path, checkpoint_dir, run_id, overwrite, restart)
+            err = _check_outdir(path, checkpoint_dir, run_id, overwrite, restart, initial)
             if err is None:
                 (path / "snapshots").mkdir(parents=True, exist_ok=True)
                 probe = path / ".write_test"
@@ -101,18 +102,19 @@ def prepare_outdir(comm: MPI.Comm, path: Path, checkpoint_dir: str, run_id: str 
 
 
 def _check_outdir(path: Path, checkpoint_dir: str, run_id: str | None, overwrite: bool,
-                  restart: Path | None) -> str | None:
+                  restart: Path | None, initial: Path | None) -> str | None:
     if path.exists() and not path.is_dir():
         return f"output directory {path} is a file; choose another with --out"
     if not path.exists() or not holds_a_run(path, checkpoint_dir):
         return None
     owner = read_run_id(path)
-    inside = restart is not None and path.resolve() in Path(restart).resolve().parents
+    inside = restart is not None and _within(restart, path)
     if run_id is not None and (owner == run_id or (owner is None and inside)):
         return None  # the run this directory holds, continued
     if overwrite:
-        if inside:
-            return (f"--overwrite would delete {restart}, the checkpoint to restart from; "
+        source = restart if inside else initial if initial and _within(initial, path) else None
+        if source is not None:
+            return (f"--overwrite would delete {source}, the checkpoint to start from; "
                     f"give the run another --out")
         clear_run(path, checkpoint_dir)
         return None
@@ -122,6 +124,10 @@ def _check_outdir(path: Path, checkpoint_dir: str, run_id: str | None, overwrite
                 f"another --out, or --overwrite to replace the run in {path}")
     return (f"output directory {path} holds another run; continue it with --restart "
             f"{path / checkpoint_dir}, replace it with --overwrite, or choose another --out")
+
+
+def _within(inner: Path, outer: Path) -> bool:
+    return Path(outer).resolve() in Path(inner).resolve().parents
 
 
 def write_run_record(outdir: Path, comm: MPI.Comm, cfg: Config, restart: Checkpoint | None,
