@@ -247,16 +247,18 @@ def test_density_bound_stops_the_run_naming_step_rank_id_and_field(tmp_path):
     assert (tmp_path / "snapshots" / "failure_00000001.h5").exists()
 
 
-def test_sigterm_under_mpiexec_stops_both_ranks_at_the_same_step(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_stop_signal_under_mpiexec_stops_both_ranks_at_the_same_step(tmp_path, sig):
     run_ = Running(["mpiexec", "-n", "2", sys.executable, "-m", "dsph.cli", "run",
                     str(POIS), "--out", str(tmp_path), "--set", "time.t_end=1000",
                     "--set", "output.progress_interval=0.2"])
     run_.wait_for(PROGRESS)
-    run_.proc.send_signal(signal.SIGTERM)  # mpiexec forwards it to every rank
+    run_.proc.send_signal(sig)  # mpiexec forwards it to every rank
     code, err = run_.finish()
     assert code == 0, err
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["stopped_by"] == "signal SIGTERM"
+    assert summary["stopped_by"] == f"signal {signal.Signals(sig).name}"
+    assert err.count("Ctrl-C: stopping") == (sig == signal.SIGINT)  # one line, not per rank
     assert is_loadable(list_checkpoints(tmp_path / "checkpoints")[-1])
 
 

@@ -41,6 +41,7 @@ class Checkpointing:
         self.case_toml = cfg.to_toml()
         self.run_id = run_id
         self.comm = comm
+        self.rank = comm.Get_rank()  # read here: no MPI calls in a signal handler
         self.last_write = wallclock.perf_counter()
         self.signal_name: str | None = None
         self.written: list[Path] = []
@@ -51,11 +52,12 @@ class Checkpointing:
     def _on_signal(self, signum: int, frame: Any) -> None:
         name = signal.Signals(signum).name
         if signum == signal.SIGINT and self.signal_name == "SIGINT":
-            _say("dsph: second Ctrl-C: aborting now, without a checkpoint\n")
+            if self.rank == 0:
+                _say("dsph: second Ctrl-C: aborting now, without a checkpoint\n")
             os._exit(ABORT_STATUS)
         if self.signal_name is None:
             self.signal_name = name
-            if signum == signal.SIGINT:
+            if signum == signal.SIGINT and self.rank == 0:  # mpiexec sends it to every rank
                 _say("dsph: Ctrl-C: stopping after this step and writing a checkpoint "
                      "(Ctrl-C again to abort at once)\n")
 
