@@ -208,7 +208,7 @@ class Simulation:
         event = self.rebalances[-1]
         event["after"] = self.imbalance()
         if self.rank == 0:
-            log.info("step %d: rebalanced slabs, imbalance %.3f -> %.3f (faces at %s)",
+            log.debug("step %d: rebalanced slabs, imbalance %.3f -> %.3f (faces at %s)",
                      self.step, event["before"], event["after"],
                      np.array2string(self.slabs.bounds, precision=4))
 

@@ -26,18 +26,15 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
+from dsph import study
+from dsph.cases.layered_flow import yiotis
+from dsph.run import completed
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-import points  # noqa: E402
-
-from dsph.cases.layered_flow import yiotis  # noqa: E402
-from dsph.run import completed  # noqa: E402
 
 MU_MIN = 1e-3
 
@@ -54,7 +51,7 @@ def point_dir(out: Path, m: float, s_n: float) -> Path:
 
 def run_point(m: float, s_n: float, n: int, out: Path, t_end: float = 50.0) -> dict:
     mu_w, mu_n = viscosities(m)
-    where = points.run_point(ROOT / "runs/layered_flow.toml", [
+    where = study.run_point(ROOT / "runs/layered_flow.toml", [
         f"fluid.viscosity={mu_w!r}", f"non_wetting.viscosity={mu_n!r}",
         f"layered_flow.saturation_n={s_n!r}", f"layered_flow.resolution={n}",
         f"time.t_end={t_end!r}"], point_dir(out, m, s_n))
@@ -82,12 +79,18 @@ def result_row(m: float, s_n: float, where: Path) -> dict:
 
 
 def plot(rows: list[dict], path: Path) -> None:
-    import matplotlib
+    from dsph.io.validation import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    fig = figure(rows)
+    fig.savefig(path, dpi=150)
+    pyplot().close(fig)
 
-    fig, ax = plt.subplots(figsize=(5, 4))
+
+def figure(rows: list[dict]):
+    """k_r against S_n: closed forms (lines) and the SPH points (markers)."""
+    from dsph.io.validation import pyplot
+
+    fig, ax = pyplot().subplots(figsize=(5, 4))
     s = np.linspace(0.0, 1.0, 200)
     for k, m in enumerate(sorted({r["M"] for r in rows})):
         colour = f"C{k}"
@@ -104,13 +107,12 @@ def plot(rows: list[dict], path: Path) -> None:
     ax.set_ylim(1e-3, 1e2)
     ax.legend(fontsize=6)
     fig.tight_layout()
-    fig.savefig(path, dpi=150)
-    plt.close(fig)
+    return fig
 
 
 def tabulate(rows: list[dict], out: Path) -> str:
     """Write OUT/layered_flow.csv, .md and relative_permeability.png; returns the table."""
-    points.write_csv(rows, out / "layered_flow.csv")
+    study.write_csv(rows, out / "layered_flow.csv")
     lines = ["| M | S_n (requested) | S_n | k_r,n | exact | error | k_r,w | exact | error |",
              "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
@@ -158,7 +160,7 @@ def main() -> int:
     else:
         args.out.mkdir(parents=True, exist_ok=True)
         matrix = [(m, s) for m in args.ratios for s in args.saturations]
-        with ThreadPoolExecutor(args.jobs) as pool:
+        with study.points_pool(args.jobs) as pool:
             rows = list(pool.map(
                 lambda p: run_point(p[0], p[1], args.resolution, args.out, args.t_end), matrix))
     print(tabulate(rows, args.out))
