@@ -5,7 +5,7 @@ from mpi4py import MPI
 
 from dsph.io.checkpoint import read_checkpoint, write_checkpoint
 from dsph.particles import FLOAT_FIELDS, Particles
-from dsph.run import particles_from_checkpoint
+from dsph.run.build import particles_from_checkpoint
 
 
 def test_a_checkpoint_with_the_dropped_wall_acc_field_loads(tmp_path):
