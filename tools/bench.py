@@ -7,6 +7,7 @@ fixed number of steps.
     mpiexec -n 2 .venv/bin/python tools/bench.py
     mpiexec -n 2 .venv/bin/python tools/bench.py --scaling
     mpiexec -n 2 .venv/bin/python tools/bench.py --costs
+    .venv/bin/python tools/bench.py --baseline REV [--case 2d] [--pairs 5] [--ranks 2]
 
 --costs times one checkpoint of each case (seconds per million particles) and, on more than
 one rank, the share of the run spent rebalancing a channel whose fluid drifts.
@@ -15,6 +16,10 @@ speed-up of each pair and their median: on a shared machine whose speed drifts b
 two within minutes, only a ratio measured in the same run means anything. Each pair also
 measures the machine's capacity for the case: N independent copies at once against one alone,
 the ceiling of any speed-up on N ranks (below N when vCPUs share physical cores).
+--baseline REV runs the cases (and 2d-3000, a run of 3,000 particles whose time is mostly the
+fixed cost of a process) on this tree and on a temporary worktree of REV, each run a separate
+`python -m dsph.cli run` process, in alternated pairs, and prints the speed-up of each pair and
+the median (tools/bench_baseline.py).
 
 Prints, per case and run: particle-steps per second per core (one step = one full
 predictor-corrector step, i.e. two force evaluations), neighbour pairs per second, peak memory
@@ -32,14 +37,14 @@ import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import bench_baseline
+from mpi4py import MPI
 
-from mpi4py import MPI  # noqa: E402
-
-from dsph.config import resolve  # noqa: E402
-from dsph.io.checkpoint import write_checkpoint  # noqa: E402
-from dsph.run import setup  # noqa: E402
+from dsph.config import Config, resolve
+from dsph.io.checkpoint import write_checkpoint
+from dsph.run import setup
 
 CASES = {
     # 316^2 = 99,856 particles, Wendland C4
@@ -50,11 +55,17 @@ CASES = {
     # particles of two phases and 5,056 wall ghosts (102,400 in all), interfacial forces on
 
     "2d-two-phase": {"resolution": 78, "steps": 30},
+    # 60 x 50 = 3,000 particles: a run whose time is mostly the fixed cost of a process (only
+    # for --baseline, where the whole process is timed)
+    "2d-3000": {"cells": [60.0, 50.0], "steps": 100},
 }
+RATE_CASES = ("2d", "3d", "2d-two-phase")  # the in-process modes time the step alone
 
 
-def two_phase_config(colour_gradient: str = "symmetric"):
-    return resolve({
+def two_phase_table(colour_gradient: str = "symmetric") -> dict[str, dict[str, Any]]:
+    """The two-phase case as a case file would give it (keys every revision since the
+    droplet builder reads)."""
+    return {
         "case": {"builder": "droplet", "dim": 2, "name": "bench-2d-two-phase"},
         "droplet": {"radius": 5.641895835477563e-4, "resolution":
                     CASES["2d-two-phase"]["resolution"], "box": 4.0, "shape": "circle"},
@@ -63,22 +74,31 @@ def two_phase_config(colour_gradient: str = "symmetric"):
         "tension": {"wn": 0.01, "colour_gradient": colour_gradient},
         "sph": {"kernel": "wendland_c4", "background_pressure": 0.5},
         "time": {"t_end": 1.0},
-    }, source="bench-2d-two-phase")
+    }
 
 
-def case_config(name: str, colour_gradient: str = "symmetric"):
+def two_phase_config(colour_gradient: str = "symmetric") -> Config:
+    return resolve(two_phase_table(colour_gradient), source="bench-2d-two-phase")
+
+
+def case_table(name: str, colour_gradient: str = "symmetric") -> dict[str, dict[str, Any]]:
+    """A bench case as a case file would give it."""
     if name == "2d-two-phase":
-        return two_phase_config(colour_gradient)
+        return two_phase_table(colour_gradient)
     c = CASES[name]
     dim = len(c["cells"])
-    return resolve({
+    return {
         "case": {"builder": "periodic_box", "dim": dim, "name": f"bench-{name}"},
         "periodic_box": {"cells": c["cells"], "dx": 0.01, "amplitude": 0.2, "noise": 0.05,
                          "mean_velocity": [0.5] + [0.0] * (dim - 1)},
         "fluid": {"density": 1000.0, "viscosity": 1e-3},
         "sph": {"kernel": "wendland_c4"},
         "time": {"t_end": 1.0},
-    }, source=f"bench-{name}")
+    }
+
+
+def case_config(name: str, colour_gradient: str = "symmetric") -> Config:
+    return resolve(case_table(name, colour_gradient), source=f"bench-{name}")
 
 
 def bench(comm: MPI.Comm, name: str, colour_gradient: str = "symmetric") -> dict[str, float]:
@@ -297,10 +317,24 @@ def main() -> int:
                     help="alternate 1-rank and all-rank runs and print the speed-up")
     ap.add_argument("--costs", action="store_true",
                     help="cost of a checkpoint and of rebalancing instead of the step rate")
+    ap.add_argument("--baseline", metavar="REV",
+                    help="compare with revision REV (a git worktree of it), each run a "
+                    "separate dsph.cli process, in alternated pairs")
+    ap.add_argument("--pairs", type=int, default=5, help="with --baseline: pairs per case")
+    ap.add_argument("--ranks", type=int, default=1,
+                    help="with --baseline: run each side under mpiexec -n RANKS")
+    ap.add_argument("--steps", type=int,
+                    help="with --baseline: steps per run (default: the case's own)")
+    ap.add_argument("--t-end", type=float,
+                    help="with --baseline: run to this simulated time instead of a number "
+                    "of steps (for revisions whose time steps differ)")
+    ap.add_argument("--json", type=Path, help="with --baseline: write every number here")
     args = ap.parse_args()
+    if args.baseline:
+        return baseline(args)
     comm = MPI.COMM_WORLD
     if args.costs:
-        for name in ([*CASES] if args.case == "all" else [args.case]):
+        for name in (RATE_CASES if args.case == "all" else [args.case]):
             checkpoint_cost(comm, name, args.repeat)
         if comm.Get_size() > 1:
             rebalance_cost(comm)
@@ -311,8 +345,7 @@ def main() -> int:
     if args.colour_gradient_ratio:
         colour_gradient_ratio(comm, args.repeat)
         return 0
-    names = list(CASES) if args.case == "all" else [args.case]
-    for name in names:
+    for name in (RATE_CASES if args.case == "all" else [args.case]):
         if args.scaling:
             scaling(comm, name, args.repeat)
             continue
@@ -330,6 +363,25 @@ def main() -> int:
                   f"particle-steps/s={med['particle_steps_per_s']:.3e} "
                   f"pairs/s={med['pairs_per_s']:.3e} "
                   f"peak-bytes/particle={med['peak_bytes_per_particle']:.0f}", flush=True)
+    return 0
+
+
+def baseline(args: argparse.Namespace) -> int:
+    """--baseline REV: every case (or --case) on this tree and on REV, side by side."""
+    if args.pairs < 1 or args.ranks < 1 or (args.steps is not None and args.steps < 1):
+        sys.exit("bench.py: --pairs, --ranks and --steps must be >= 1")
+    if args.steps is not None and args.t_end is not None:
+        sys.exit("bench.py: give --steps or --t-end, not both")
+    names = list(CASES) if args.case == "all" else [args.case]
+    try:
+        bench_baseline.compare(
+            Path(__file__).resolve().parents[1], args.baseline,
+            {name: case_table(name) for name in names},
+            {name: args.steps or CASES[name]["steps"] for name in names},
+            args.pairs, ranks=args.ranks, t_end=args.t_end, json_path=args.json)
+    except bench_baseline.BenchError as err:
+        print(f"bench.py: error: {err}", file=sys.stderr)
+        return 2
     return 0
 
 
