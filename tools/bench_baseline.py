@@ -274,9 +274,13 @@ def same_end_warning(result: CaseResult) -> str | None:
 
 
 def machine_line(when: str) -> str:
-    nproc = subprocess.run(["nproc"], capture_output=True, text=True).stdout.strip()
+    # nproc would report OMP_NUM_THREADS (set to 1 for the runs) instead of the cores
+    env = {k: v for k, v in os.environ.items() if k not in ("OMP_NUM_THREADS",
+                                                             "OMP_THREAD_LIMIT")}
+    nproc = subprocess.run(["nproc"], capture_output=True, text=True, env=env).stdout.strip()
     load = " ".join(f"{x:.2f}" for x in os.getloadavg())
-    return f"machine at {when}: os.cpu_count()={os.cpu_count()} nproc={nproc} load {load}"
+    return (f"machine at {when}: os.cpu_count()={os.cpu_count()} nproc={nproc} "
+            f"load average (1, 5, 15 min) {load}")
 
 
 def compare(this_tree: Path, rev: str, cases: Mapping[str, Mapping[str, Any]],
