@@ -7,61 +7,17 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from dsph.analysis import lattice_probe
 from dsph.physics import surface_stress as ss
-from dsph.physics.kernels import kernel_spec, normalisation
-from dsph.physics.single_phase import number_density
+from dsph.physics.kernels import kernel_spec
 
 DX = 1e-5
 SIGMA = 0.01
 W_PHASE, N_PHASE = 0, 1
 
 
-class Lattice:
-    """A square lattice (side n particles, centred on 0) with every particle at the number
-    density of the lattice's interior, so that only the phases break the symmetry; `inner`
-    rows have full support for the force, `mid` rows for the gradients that force reads."""
-
-    def __init__(self, kernel: str, n: int):
-        spec = kernel_spec(kernel)
-        self.h = spec.h_over_dx * DX
-        self.cut = spec.support * self.h
-        self.kernel_id = spec.kernel_id
-        self.alpha = normalisation(spec.kernel_id, 2)
-        g = (np.arange(n) - (n - 1) / 2) * DX
-        self.x = np.array([[a, b] for a in g for b in g])
-        half = (n - 1) / 2 * DX
-        self.mid = np.flatnonzero(np.all(np.abs(self.x) < half - self.cut, axis=1))
-        self.inner = np.flatnonzero(np.all(np.abs(self.x) < half - 2 * self.cut, axis=1))
-        self.tree = cKDTree(self.x)
-        start, nbr = self.lists(self.inner)
-        n0 = number_density.for_kernel(self.kernel_id)(self.inner, start, nbr, self.x,
-                                                       self.h, self.alpha)[0]
-        self.nd = np.full(len(self.x), n0)
-
-    def lists(self, targets):
-        rows = [sorted(set(self.tree.query_ball_point(self.x[i], self.cut)) - {i})
-                for i in targets]
-        start = np.concatenate([[0], np.cumsum([len(r) for r in rows])]).astype(np.int64)
-        return start, np.concatenate(rows).astype(np.int64)
-
-    def interfaces(self, phase, sigma, with_s0=True):
-        """Colour gradients at `mid` ((3.60) as printed, or its difference form), interfacial
-        forces (3.62) at `inner`."""
-        n_phases = sigma.shape[0]
-        start, nbr = self.lists(self.mid)
-        grad = np.zeros((self.mid.size, n_phases, 2))
-        ss.colour_gradients.for_kernel(self.kernel_id)(
-            self.mid, start, nbr, self.x, self.nd, phase, n_phases, n_phases - 1, self.h,
-            self.alpha, with_s0, np.empty((0, 3)), grad)
-        stress = np.zeros((len(self.x), 3))
-        packed = np.zeros((self.mid.size, 3))
-        ss.interfacial_stress(grad, phase[self.mid], sigma, packed)
-        stress[self.mid] = packed
-        start, nbr = self.lists(self.inner)
-        force = np.zeros((self.inner.size, 2))
-        ss.interfacial_forces.for_kernel(self.kernel_id)(
-            self.inner, start, nbr, self.x, self.nd, stress, self.h, self.alpha, force)
-        return grad, force
+def Lattice(kernel: str, n: int) -> lattice_probe.Lattice:
+    return lattice_probe.Lattice(kernel, n, DX)
 
 
 @pytest.mark.parametrize("kernel", ["quintic", "wendland_c4"])

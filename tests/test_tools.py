@@ -247,3 +247,13 @@ def test_a_point_stopped_before_its_end_is_never_taken_as_a_result(monkeypatch, 
     with pytest.raises(SystemExit, match="the run stopped before its end"):
         with study.points_pool(1) as pool:
             list(pool.map(lambda _: study.run_point(tmp_path / "case.toml", [], where), [0]))
+
+
+def test_contact_line_probe_splits_the_pull_of_a_wall_interface_between_fluid_and_ghosts():
+    """tools/contact_line_forces.py on its lattice: an n/s interface ending at the contact line
+    (sigma_ns = 1, the w/n interface normal to the wall) pulls it along the wall with sigma_ns
+    in total (fluid + ghosts, 1 % as in test_surface_stress), and each share is a real part."""
+    probe = tool("contact_line_forces")
+    for row in probe.wall_pull_split("quintic", windows=(4.0,)):
+        assert row["fluid"] + row["ghosts"] == pytest.approx(1.0, rel=0.01)
+        assert 0.0 < row["fluid"] < 1.0 and 0.0 < row["ghosts"] < 1.0

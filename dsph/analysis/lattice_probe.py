@@ -1,0 +1,63 @@
+"""A fixed square lattice on which the surface-stress kernels (3.60)-(3.62) are evaluated
+without time stepping: the probe behind tools/contact_line_forces.py and the kernel tests.
+
+Every particle carries the number density of the lattice's interior, so that only the phases
+break the symmetry; `inner` rows have full support for the force, `mid` rows for the colour
+gradients that force reads."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from dsph.physics import surface_stress as ss
+from dsph.physics.kernels import kernel_spec, normalisation
+from dsph.physics.single_phase import number_density
+
+
+class Lattice:
+    """A 2D square lattice of side n particles, spacing dx, centred on 0."""
+
+    def __init__(self, kernel: str, n: int, dx: float) -> None:
+        spec = kernel_spec(kernel)
+        self.h = spec.h_over_dx * dx
+        self.cut = spec.support * self.h
+        self.kernel_id = spec.kernel_id
+        self.alpha = normalisation(spec.kernel_id, 2)
+        g = (np.arange(n) - (n - 1) / 2) * dx
+        self.x = np.array([[a, b] for a in g for b in g])
+        half = (n - 1) / 2 * dx
+        self.mid = np.flatnonzero(np.all(np.abs(self.x) < half - self.cut, axis=1))
+        self.inner = np.flatnonzero(np.all(np.abs(self.x) < half - 2 * self.cut, axis=1))
+        self.tree = cKDTree(self.x)
+        start, nbr = self.lists(self.inner)
+        n0 = number_density.for_kernel(self.kernel_id)(self.inner, start, nbr, self.x,
+                                                       self.h, self.alpha)[0]
+        self.nd = np.full(len(self.x), n0)
+
+    def lists(self, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Neighbour lists (CSR) of the targets within the kernel support."""
+        rows = [sorted(set(self.tree.query_ball_point(self.x[i], self.cut)) - {i})
+                for i in targets]
+        start = np.concatenate([[0], np.cumsum([len(r) for r in rows])]).astype(np.int64)
+        return start, np.concatenate(rows).astype(np.int64)
+
+    def interfaces(self, phase: np.ndarray, sigma: np.ndarray, with_s0: bool = True
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """Colour gradients at `mid` ((3.60) as printed, or its difference form), interfacial
+        forces (3.62) at `inner`."""
+        n_phases = sigma.shape[0]
+        start, nbr = self.lists(self.mid)
+        grad = np.zeros((self.mid.size, n_phases, 2))
+        ss.colour_gradients.for_kernel(self.kernel_id)(
+            self.mid, start, nbr, self.x, self.nd, phase, n_phases, n_phases - 1, self.h,
+            self.alpha, with_s0, np.empty((0, 3)), grad)
+        stress = np.zeros((len(self.x), 3))
+        packed = np.zeros((self.mid.size, 3))
+        ss.interfacial_stress(grad, phase[self.mid], sigma, packed)
+        stress[self.mid] = packed
+        start, nbr = self.lists(self.inner)
+        force = np.zeros((self.inner.size, 2))
+        ss.interfacial_forces.for_kernel(self.kernel_id)(
+            self.inner, start, nbr, self.x, self.nd, stress, self.h, self.alpha, force)
+        return grad, force
