@@ -89,8 +89,8 @@ class Simulation:
             s = self._summary or self.checks.summarise_positions(self.slabs)
             self._summary = None
             # rebuild now if the lists would not last through this step's mid-point (x moves
-            # 0.5 dt u_pred by then; 10 % allows for the acceleration, advance() catches the
-            # rest)
+            # 0.5 dt u_pred by then; 10 % allows for the acceleration, the integrator redoes
+            # the half step for the rest)
             if (self.neighbourhood is None or self._provisional
                     or 2.0 * s.drift_ahead >= self.num.list_skin):
                 # the only place owned particles are wrapped, migrated, handed to new slabs or
@@ -173,11 +173,6 @@ class Simulation:
     def migrate(self, walls_too: bool = False) -> None:
         """Hand particles outside this slab to their owner (see Ownership.migrate)."""
         self.ownership.migrate(walls_too)
-
-    def set_slabs(self, slabs: Slabs) -> None:
-        """New slab faces: every particle, walls included, goes to its new owner."""
-        self.ownership.set_slabs(slabs)
-        self.neighbourhood = None
 
     # ------------------------------------------------------------------ load balance
     def work_per_particle(self) -> np.ndarray:

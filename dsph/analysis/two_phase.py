@@ -6,8 +6,7 @@
   interfacial average P_C^sa = (1/A_wn) ∫ σ κ da ≈ Σ_i |F~_i^{S,wn}| / A_wn (§4.4, `pc_sa`);
   `pc_sa_normal` integrates the normal component F~_i^{S,wn} · n_i^wn instead, which is blind
   to tangential noise in the force but reads low where the force leans off the normal on a
-  lattice-like interface (-3 % on a lattice disc, +0.7 / -2.6 % for the two in the relaxed
-  droplet at R/dx = 16);
+  lattice-like interface (docs/validation/droplet.md);
   `pc_va_bulk` is (4.6) over the bulk particles only (no particle of the other fluid within
   k h), the remedy §4.4 names for the diffuse interface: across it the particle pressures pass
   smoothly from p^n to p^w (Fig. 4.8; the force of (3.61)-(3.62) is spread over k h), so its

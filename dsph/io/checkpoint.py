@@ -231,7 +231,7 @@ def read_checkpoint(path: Path, comm: MPI.Comm) -> Checkpoint:
 
 
 def is_loadable(path: Path) -> bool:
-    """Serial check used by tools and tests: the file opens and verifies."""
+    """Serial check: the file opens and verifies."""
     try:
         read_checkpoint(path, MPI.COMM_SELF)
     except (CheckpointError, OSError, KeyError):

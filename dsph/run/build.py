@@ -279,8 +279,7 @@ def read_newest_good(comm: MPI.Comm, path: Path, owner_run: bool) -> Checkpoint:
 def warn_tensile(cfg: Config, num: Numerics) -> None:
     """The interfacial stress (3.61) is a tension of about sigma / (k h) along an interface;
     a background pressure p_0 below a few times that lets it pull the particles there into
-    clumps (tensile instability), which drives spurious currents (measured, droplet R/dx = 16:
-    p_0 = 2.1 sigma / (k h) gave max|u| ~ 0.02 m/s, 10.5 sigma / (k h) 7e-4 m/s)."""
+    clumps (tensile instability), which drives spurious currents (docs/validation/droplet.md)."""
     if num.tension is None:
         return
     stress = float(num.tension.max()) / num.cutoff

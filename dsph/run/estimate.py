@@ -18,13 +18,8 @@ from mpi4py import MPI
 from dsph.cases import Case
 from dsph.config import Config
 
-# Measured 2026-12-16 on the 2-vCPU development machine (shared, so the rates are low
-# bounds), one rank, tools/bench.py's cases at two sizes each: peak resident memory
-# = BYTES_PER_PROCESS (interpreter, numba, MPI, HDF5 and compiling the kernels) + the slope
-# per particle (2D 1e5 -> 4e5 particles: 359 -> 801 MB; 3D 2.7e4 -> 2.0e5: 353 -> 1134 MB;
-# 2D two-phase 1e5 -> 4e5: 371 -> 720 MB, taken at the single-phase figure); step rates of
-# the 1e5-particle 2D cases over 20 steps and of the 2e5-particle 3D case over 5 steps.
-# 3D two-phase is taken as 3D, at the two-phase / single-phase ratio of 2D for the rate.
+# Peak memory = BYTES_PER_PROCESS + N x the slope per particle, and the step rates, measured
+# with tools/bench.py's cases (docs/performance.md, "What dsph check estimates from").
 BYTES_PER_PARTICLE = {"2d": 1500.0, "3d": 4600.0, "2d-two-phase": 1500.0,
                       "3d-two-phase": 4600.0}
 BYTES_PER_PROCESS = 300e6

@@ -28,7 +28,6 @@ log = logging.getLogger("dsph")
 
 # what can stop a run (summary.json "stopped_by"), and which of them give a final result
 FINAL_STOPS = ("t_end", "steady")  # a breakthrough detector would add "breakthrough"
-OTHER_STOPS = ("max_steps", "signal SIGINT", "signal SIGTERM", "signal SIGUSR1")
 
 
 class OutputIOError(RuntimeError):
