@@ -85,6 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     from dsph.io.checkpoint import CheckpointError
     from dsph.parallel.decomposition import DecompositionError
     from dsph.run import OutputError, OutputIOError, ResourceError
+    from dsph.run.loop import hms
     from dsph.solver import SimulationError
 
     def say(prefix: str, err: object, everywhere: bool = False) -> None:
@@ -96,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "run" and rank == 0:
             logging.getLogger("dsph").info(
                 "finished (%s) in %s wall time, set-up and compile included",
-                summary["stopped_by"], _hms(wallclock.perf_counter() - started))
+                summary["stopped_by"], hms(wallclock.perf_counter() - started))
         return EXIT_DONE
     except (ConfigError, DecompositionError, OutputError, CheckpointError,
             ResourceError) as err:
@@ -191,11 +192,6 @@ def _plot(out: str) -> int:
         print(f"dsph: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
     return EXIT_DONE
-
-
-def _hms(seconds: float) -> str:
-    s = int(seconds)
-    return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
 
 
 if __name__ == "__main__":

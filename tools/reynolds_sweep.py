@@ -43,6 +43,7 @@ from dsph.config import load
 from dsph.io.diagnostics import read_diagnostics
 from dsph.io.jsonfile import write_json
 from dsph.io.snapshots import read_snapshot
+from dsph.kinds import FLUID
 from dsph.run import derived_numbers
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -92,7 +93,7 @@ def streamline_t(case, where: Path) -> tuple[float, int, int]:
     snap = read_snapshot(snaps[-1])
     x, u, kind = snap["position"], snap["velocity"], snap["kind"]
     geo = case.geometry
-    fluid = kind == 0
+    fluid = kind == FLUID
     lo, hi = np.asarray(geo.lo), np.asarray(geo.hi)
     cells = np.rint((hi - lo) / case.dx).astype(int)
     centres = np.stack(np.meshgrid(*[lo[a] + (np.arange(cells[a]) + 0.5) * case.dx

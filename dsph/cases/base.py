@@ -77,6 +77,9 @@ class Case:
         return n * self.dx**self.dim
 
     # diagnostics and validation ----------------------------------------------
+    def on_step(self, sim) -> None:
+        """Called collectively before the first step and after every step."""
+
     def diagnostics(self, sim) -> dict[str, float]:
         """Case-specific columns of diagnostics.csv (global values, collective call)."""
         return {}

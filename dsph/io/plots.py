@@ -16,6 +16,7 @@ import numpy as np
 
 from dsph.io.diagnostics import Diagnostics, read_diagnostics
 from dsph.io.validation import pyplot
+from dsph.kinds import FLUID
 
 FIRST_COLUMNS = ("kinetic_energy", "max_speed", "max_density_error")
 NOT_PLOTTED = ("step", "time", "dt")
@@ -98,7 +99,7 @@ def draw_snapshot(path: Path):
         mid = 0.5 * (x[:, 2].min() + x[:, 2].max())
         keep = np.abs(x[:, 2] - mid) <= dx
         x, u, kind, phase = x[keep], u[keep], kind[keep], phase[keep]
-    solid = (phase == solid_phase) | (kind != 0)
+    solid = (phase == solid_phase) | (kind != FLUID)
     span = np.ptp(x[:, :2], axis=0) if len(x) else np.ones(2)
     aspect = float(span[1] / span[0]) if span[0] > 0 else 1.0
     width = 6.0

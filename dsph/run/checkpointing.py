@@ -43,7 +43,8 @@ class Checkpointing:
         self.comm = comm
         self.rank = comm.Get_rank()  # read here: no MPI calls in a signal handler
         self.last_write = wallclock.perf_counter()
-        self.signal_name: str | None = None
+        self.signal_name: str | None = None  # the first signal that arrived here
+        self._signum = 0
         self.written: list[Path] = []
         self._previous = {}
         for sig in self.SIGNALS:
@@ -57,6 +58,7 @@ class Checkpointing:
             os._exit(ABORT_STATUS)
         if self.signal_name is None:
             self.signal_name = name
+            self._signum = signum
             if signum == signal.SIGINT and self.rank == 0:  # mpiexec sends it to every rank
                 _say("dsph: Ctrl-C: stopping after this step and writing a checkpoint "
                      "(Ctrl-C again to abort at once)\n")
@@ -66,16 +68,18 @@ class Checkpointing:
             signal.signal(sig, handler)
 
     def local_flags(self) -> np.ndarray:
-        """(a signal arrived here, the wall-clock interval is up here): reduced over ranks with
-        the step's own checks (Simulation.advance), so every rank decides the same whichever
-        received the signal, at no collective of its own."""
+        """(the number of a signal that arrived here or 0, the wall-clock interval is up here):
+        reduced (maximum) over ranks with the step's own checks, so every rank decides the
+        same, and knows the signal, whichever received it, at no collective of its own."""
         wall_due = wallclock.perf_counter() - self.last_write >= self.every_seconds
-        return np.array([self.signal_name is not None, wall_due], dtype=np.float64)
+        return np.array([self._signum, wall_due], dtype=np.float64)
 
-    def decide(self, step: int, flags: np.ndarray) -> tuple[bool, bool]:
-        """(checkpoint now, stop after it) from the flags reduced over ranks."""
+    def decide(self, step: int, flags: np.ndarray) -> tuple[bool, str | None]:
+        """(checkpoint now, the name of the signal to stop for or None) from the flags reduced
+        over ranks."""
         by_steps = self.every_steps is not None and step % self.every_steps == 0
-        return bool(flags[0] or flags[1] or by_steps), bool(flags[0])
+        stop = signal.Signals(int(flags[0])).name if flags[0] else None
+        return bool(flags[0] or flags[1] or by_steps), stop
 
     def write(self, sim: Simulation, out: Output, case: Case) -> Path:
         state = {"lists": sim.list_state(), "output": out.state(), "case": case.state()}

@@ -164,9 +164,7 @@ def _time_loop(sim: Simulation, case: Case, out: Output, checkpoints: Checkpoint
     progress_every = cfg["output"]["progress_interval"]
     start = wallclock.perf_counter()
     last_report = start
-    on_step = getattr(case, "on_step", None)
-    if on_step:
-        on_step(sim)
+    case.on_step(sim)
     first_step = sim.step
     stop_reason = end_reason
     while sim.step < last:
@@ -174,8 +172,7 @@ def _time_loop(sim: Simulation, case: Case, out: Output, checkpoints: Checkpoint
         if sim.step % 100 == 0 and sim.global_count() != n_total:
             raise SimulationError(f"step {sim.step}: the global particle count changed from "
                                   f"{n_total} to {sim.global_count()}")
-        if on_step:
-            on_step(sim)
+        case.on_step(sim)
         out.due(final=sim.step == last)
         if out.steady is not None and out.steady.steady and cfg["steady"]["stop"]:
             stop_reason = "steady"
@@ -187,7 +184,7 @@ def _time_loop(sim: Simulation, case: Case, out: Output, checkpoints: Checkpoint
             break
         write_now, stop = checkpoints.decide(sim.step, flags)
         if stop:
-            stop_reason = f"signal {checkpoints.signal_name or 'on another rank'}"
+            stop_reason = f"signal {stop}"
             if sim.rank == 0:
                 log.warning("step %d: stop requested (%s); writing a final checkpoint",
                             sim.step, stop_reason)
@@ -200,7 +197,7 @@ def _time_loop(sim: Simulation, case: Case, out: Output, checkpoints: Checkpoint
             rate = (sim.step - first_step) / (now - start)
             eta = (last - sim.step) / rate if rate > 0 else float("inf")
             log.info("step %d/%d  t = %.5g s  dt = %.3g s  ETA %s  (%.3g particle-steps/s)",
-                     sim.step, last, sim.time, sim.num.dt, _hms(eta), rate * n_total)
+                     sim.step, last, sim.time, sim.num.dt, hms(eta), rate * n_total)
     elapsed = wallclock.perf_counter() - start
     steps = sim.step - first_step
     return {"steps": sim.step, "steps_this_run": steps, "stopped_by": stop_reason,
@@ -224,7 +221,7 @@ def completed(outdir: Path) -> bool:
         return False
 
 
-def _hms(seconds: float) -> str:
+def hms(seconds: float) -> str:
     if not math.isfinite(seconds):
         return "?"
     s = int(seconds)

@@ -21,7 +21,8 @@ from dsph.io.jsonfile import write_json
 
 # files and directories a run writes at the top of its output directory
 RUN_FILES = ("run.json", "case.toml", "diagnostics.csv", "summary.json", "validation.json",
-             "validation.png", "snapshots.xdmf", "diagnostics.png", "snapshot.png")
+             "validation.png", "snapshots.xdmf", "diagnostics.png", "snapshot.png",
+             "permeability.png")
 SNAPSHOT_GLOBS = ("snap_*.h5", "failure_*.h5")
 CHECKPOINT_GLOBS = ("ckpt_*.h5", "ckpt_*.h5.tmp")
 
