@@ -144,14 +144,19 @@ class NeighbourBuilder:
                 f"position {np.array2string(X[bad], precision=6)} is outside the domain "
                 f"{domain.lo}..{domain.hi} (escaped through a wall?)", collective=False)
         order, cell_start = sort_into_cells(cell, ids, codes, grid.total)
+        del ids, codes  # the build's temporaries go before the lists take their room
         inv = np.empty_like(order)
         inv[order] = np.arange(order.size)
         xs = np.ascontiguousarray(X[order])
+        del X
         kinds = np.concatenate([P.kind, halo_i[:, 1]])[order]
         own_fluid = np.flatnonzero(P.kind == FLUID)
         own_wall = np.flatnonzero(P.kind == WALL)
         targets = np.concatenate([inv[own_fluid], inv[own_wall]])
-        nbr_start, nbr = self._lists(xs, kinds, cell[order], cell_start, targets, grid)
+        cells = cell[order]
+        del cell
+        nbr_start, nbr = self._lists(xs, kinds, cells, cell_start, targets, grid)
+        del xs, cells, cell_start, targets
         halo.place(send_pos=inv[idx], recv_pos=inv[n_own:])
         return Neighbourhood(
             halo=halo, n_rows=order.size, own_pos=inv[:n_own], own_fluid=own_fluid,
@@ -164,16 +169,26 @@ class NeighbourBuilder:
     def _lists(self, xs: np.ndarray, kinds: np.ndarray, cells: np.ndarray,
                cell_start: np.ndarray, targets: np.ndarray, grid: CellGrid
                ) -> tuple[np.ndarray, np.ndarray]:
+        """nbr_start (int64) and nbr (`index_dtype(rows)`, exactly the entries needed)."""
         num = self.num
         cutoff = num.cutoff + num.list_skin
         if self._capacity == 0:
             per = int(1.5 * (2 * cutoff / num.dx + 1) ** num.dim) + 8
             self._capacity = max(1024, targets.size * per)
+        dtype = index_dtype(xs.shape[0])
         while True:
             nbr_start = np.empty(targets.size + 1, dtype=np.int64)
-            nbr = np.empty(self._capacity, dtype=np.int64)
+            nbr = np.empty(self._capacity, dtype=dtype)
             needed = build_neighbour_lists(xs, kinds, cells, cell_start, grid.stencil,
                                            targets, cutoff, nbr_start, nbr)
             if needed <= self._capacity:
+                # the capacity's untouched tail is given back in place (realloc), not copied
+                nbr.resize(needed, refcheck=False)
                 return nbr_start, nbr
             self._capacity = int(needed * 1.2) + 1024
+
+
+def index_dtype(rows: int) -> type:
+    """The narrowest of int32 / int64 that indexes `rows` rows: the lists are most of the
+    memory a particle costs, and the pair loops read them as indices only."""
+    return np.int32 if rows <= np.iinfo(np.int32).max else np.int64

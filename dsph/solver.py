@@ -124,6 +124,7 @@ class Simulation:
         """provisional: lists built at the mid-step positions without re-homing (the owned
         arrays cannot change mid-step); the next step starts with a proper rebuild, so
         particles never stay outside the re-homing margin."""
+        self.neighbourhood = None  # freed first: two sets of lists are never alive at once
         self.neighbourhood = self._builder.build(self.comm, self.particles, x, self.slabs,
                                                  self.domain, self.grid, self.step)
         self.particles.arrays["x_ref"] = x.copy()
