@@ -32,6 +32,10 @@ class StepServices(Protocol):
         """Fields at the current state; may rebuild the lists (and re-home the owned
         particles) first, so it comes before any use of the particle arrays."""
 
+    def start_accelerations(self) -> np.ndarray:
+        """current_fields().acc for a step that reads nothing else of those fields: the
+        simulation lets go of them before the step's own evaluations."""
+
     def evaluate(self, x: np.ndarray, u: np.ndarray) -> Fields:
         """Force evaluation at owned positions x and velocities u with the current lists."""
 
@@ -76,7 +80,7 @@ class PredictorCorrector(Integrator):
 
     def step(self, sim: StepServices, flags: np.ndarray) -> StepResult:
         P, dt = sim.particles, sim.num.dt
-        a0 = sim.current_fields().acc  # first: a rebuild may wrap, migrate or reorder
+        a0 = sim.start_accelerations()  # first: a rebuild may wrap, migrate or reorder
         x0, u0 = P.x, P.u
         u_pred = u0 + 0.5 * dt * a0
         x_pred = x0 + 0.5 * dt * u_pred

@@ -12,6 +12,7 @@ Measurements at the current state are in `dsph/analysis/measures.py`."""
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 
@@ -104,6 +105,14 @@ class Simulation:
             self._fields_now = self.evaluate(self.particles.x, self.particles.u)
         return self._fields_now
 
+    def start_accelerations(self) -> np.ndarray:
+        """current_fields().acc, the cache released: a step reads nothing else of those
+        fields, and their packed pair state would otherwise be held through its evaluations
+        (asked again within the step, they are evaluated afresh at the same state)."""
+        acc = self.current_fields().acc
+        self._fields_now = None
+        return acc
+
     def _rehome(self, s: StepSummary) -> bool:
         """Wrap, rebalance or migrate, lazily, and keep the storage in cell order; True if the
         slabs moved."""
@@ -145,7 +154,9 @@ class Simulation:
         P = self.particles
         flags = np.zeros(0) if flags is None else np.asarray(flags, dtype=np.float64)
         result = self.integrator.step(self, flags)
-        self.last_evaluation = result.fields  # also of a failing step: the failure snapshot
+        # also of a failing step: the failure snapshot; without the packed pair state, which
+        # served the step's position correction and is read by no one later
+        self.last_evaluation = dataclasses.replace(result.fields, pair_state=None)
         if result.summary.problem:
             raise SimulationError(f"step {self.step + 1}, " + reductions.first_report(
                 self.comm, self.checks.report(result.scan)))

@@ -1,6 +1,7 @@
-"""The neighbour lists' memory: int32 indices where the row count allows them, exactly the
-entries the build found, and never two sets of lists alive at once. None of it may change a
-result: the int32 lists and the forces computed from them equal the int64 ones bit for bit."""
+"""Memory per particle: int32 neighbour indices where the row count allows them, exactly the
+entries the build found, never two sets of lists alive at once, no fields held past their last
+reader. None of it may change a result: the int32 lists and the forces computed from them equal
+the int64 ones bit for bit."""
 
 import numpy as np
 import pytest
@@ -85,3 +86,12 @@ def test_the_old_lists_are_released_before_the_new_ones_are_built(sim):
     sim.rebuild_provisional(sim.particles.x)
     assert seen == [None]
     assert sim.neighbourhood is not None
+
+
+def test_a_step_lets_go_of_the_fields_it_no_longer_reads(sim):
+    acc = sim.current_fields().acc.copy()
+    assert np.array_equal(sim.start_accelerations(), acc)
+    assert sim._fields_now is None  # not held through the step's own evaluations
+    sim.advance()
+    assert sim.last_evaluation.pair_state is None
+    assert sim.current_fields().pair_state is not None  # measures still read it
