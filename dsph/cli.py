@@ -11,6 +11,8 @@ written).
 from __future__ import annotations
 
 import argparse
+import atexit
+import gc
 import logging
 import sys
 import time as wallclock
@@ -73,6 +75,10 @@ def _setup_logging(rank: int) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     started = wallclock.perf_counter()
+    # at exit, Python's last garbage collection would walk every object numba, h5py and
+    # matplotlib made (0.2 s) to free memory the OS takes back anyway: exempt them
+    atexit.unregister(gc.freeze)
+    atexit.register(gc.freeze)
     args = _parser().parse_args(argv)
     if args.command == "plot":
         return _plot(args.out)

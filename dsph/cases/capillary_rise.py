@@ -34,7 +34,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from dsph.cases.base import Case, InitialParticles
 from dsph.domain import Domain
@@ -307,6 +306,8 @@ class CapillaryRise(Case):
         """(H_0, theta_outer): least squares of heights = H_0 + menisci_rise(s, theta) over
         the bins more than k h from either face (the diffuse interface and the wall there
         blur the surface), H_0 linear, theta by a bounded scalar search."""
+        from scipy.optimize import minimize_scalar  # only here: the case's import stays light
+
         bins = heights.size
         width = self.outer_width() / bins
         s = self.bin_centres(bins)

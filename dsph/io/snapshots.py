@@ -11,10 +11,13 @@ Each rank writes its own rows at an offset given by an exclusive prefix sum of t
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import h5py
 import numpy as np
 from mpi4py import MPI
+
+if TYPE_CHECKING:  # h5py is imported where a file is opened: `dsph check` opens none
+    import h5py
 
 # the type of every snapshot column: written as these, declared as these in the XDMF
 COLUMN_TYPES: dict[str, np.dtype] = {
@@ -26,6 +29,8 @@ COLUMN_TYPES: dict[str, np.dtype] = {
 
 def open_parallel(path: Path, mode: str, comm: MPI.Comm) -> h5py.File:
     """An HDF5 file opened by every rank of comm (mpio when h5py has MPI)."""
+    import h5py
+
     if h5py.get_config().mpi:
         return h5py.File(path, mode, driver="mpio", comm=comm)
     if comm.Get_size() > 1:
@@ -36,6 +41,8 @@ def open_parallel(path: Path, mode: str, comm: MPI.Comm) -> h5py.File:
 
 def write_rows(f: h5py.File, comm: MPI.Comm, columns: dict[str, np.ndarray]) -> None:
     """Create one dataset per column (global length) and write this rank's rows."""
+    import h5py
+
     n = next(iter(columns.values())).shape[0]
     offset = comm.exscan(n) or 0
     total = comm.allreduce(n)
@@ -54,6 +61,8 @@ def write_rows(f: h5py.File, comm: MPI.Comm, columns: dict[str, np.ndarray]) -> 
 def _write_nothing_collectively(dset: h5py.Dataset, data: np.ndarray) -> None:
     """A rank without rows must still join the collective write, or the others wait for it
     forever; h5py's slicing skips empty selections, so go to the low-level call."""
+    import h5py
+
     fspace = dset.id.get_space()
     fspace.select_none()
     buf = np.zeros((1,) + data.shape[1:], dtype=data.dtype)
@@ -117,6 +126,8 @@ def _xdmf_type(dtype: np.dtype) -> tuple[str, int]:
 
 def read_snapshot(path: Path) -> dict[str, np.ndarray]:
     """Serial reader for post-processing and tests: datasets plus attrs under 'attrs'."""
+    import h5py
+
     with h5py.File(path, "r") as f:
         out = {k: f[k][...] for k in f.keys()}
         out["attrs"] = dict(f.attrs)

@@ -3,10 +3,13 @@ stopped it and whether its result is final."""
 
 from __future__ import annotations
 
+import gc
 import logging
 import math
 import sys
 import time as wallclock
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -62,16 +65,17 @@ def run(comm: MPI.Comm, cfg: Config, outdir: Path, limits: RunLimits,
         raise ConfigError("--restart and --initial-state exclude each other: continue a run "
                           "from its own checkpoint, or start a new one from another's")
     outdir = Path(outdir)
-    ckpt = load_restart(comm, cfg, restart) if restart is not None else None
-    continued = None if ckpt is None else ckpt.attrs.get("run_id")
-    run_id = continued or new_run_id()
-    prepare_outdir(comm, outdir, cfg["checkpoint"]["directory"],
-                   None if ckpt is None else run_id, overwrite, restart, initial_state)
-    initial = (load_initial_state(comm, cfg, initial_state, velocity_scale)
-               if initial_state is not None else None)
-    if ckpt is None and initial is None:
-        refuse_if_too_big(comm, cfg, make_case(cfg))
-    case, sim = setup(comm, cfg, ckpt, initial)
+    with collector_paused():
+        ckpt = load_restart(comm, cfg, restart) if restart is not None else None
+        continued = None if ckpt is None else ckpt.attrs.get("run_id")
+        run_id = continued or new_run_id()
+        prepare_outdir(comm, outdir, cfg["checkpoint"]["directory"],
+                       None if ckpt is None else run_id, overwrite, restart, initial_state)
+        initial = (load_initial_state(comm, cfg, initial_state, velocity_scale)
+                   if initial_state is not None else None)
+        if ckpt is None and initial is None:
+            refuse_if_too_big(comm, cfg, make_case(cfg))
+        case, sim = setup(comm, cfg, ckpt, initial)
     try:
         return _run_set_up(comm, cfg, outdir, limits, case, sim, ckpt, initial, run_id,
                            argv if argv is not None else sys.argv)
@@ -82,6 +86,21 @@ def run(comm: MPI.Comm, cfg: Config, outdir: Path, limits: RunLimits,
                             f"{outdir / cfg['checkpoint']['directory']}") from err
 
 
+@contextmanager
+def collector_paused() -> Iterator[None]:
+    """No cyclic garbage collection inside: set-up and the end of a run import and build
+    hundreds of thousands of long-lived objects (numba's compiler, h5py, matplotlib) and
+    little garbage, and each full collection would walk them all (0.1-0.3 s a run). The time
+    loop runs with the collector as the caller had it."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
+
 def _reason(err: OSError) -> str:
     text = f"{err.strerror}: {err.filename}" if err.strerror and err.filename else str(err)
     return text.splitlines()[0] if text else type(err).__name__
@@ -90,25 +109,26 @@ def _reason(err: OSError) -> str:
 def _run_set_up(comm: MPI.Comm, cfg: Config, outdir: Path, limits: RunLimits, case: Case,
                 sim: Simulation, ckpt, initial, run_id: str, argv: list[str]
                 ) -> dict[str, Any]:
-    write_run_record(outdir, comm, cfg, ckpt, argv, run_id, initial)
-    if sim.rank == 0:
-        (outdir / "case.toml").write_text(cfg.to_toml())
-    last = limits.last_step(sim.num.dt)
-    n_total = sim.global_count()
-    log.info("%s: %d particles on %d rank(s), dx = %.4g m, h = %.4g m, dt = %.4g s, "
-             "%d steps to t = %.4g s%s", cfg.source, n_total, comm.Get_size(), sim.num.dx,
-             sim.num.h, sim.num.dt, last, last * sim.num.dt,
-             f", continuing from {ckpt.path} (step {sim.step})" if ckpt else
-             f", starting from the particles of {initial.checkpoint.path} (velocities x "
-             f"{initial.velocity_scale:.4g})" if initial else "")
-    if sim.rank == 0:
-        warn_tensile(cfg, sim.num)
-    out = Output(outdir, sim, case, cfg)
-    if ckpt is not None:
-        out.restore(ckpt.state["output"])
-    else:
-        out.due()
-    checkpoints = Checkpointing(outdir, cfg, comm, run_id)
+    with collector_paused():  # the first evaluation loads numba's compiler
+        write_run_record(outdir, comm, cfg, ckpt, argv, run_id, initial)
+        if sim.rank == 0:
+            (outdir / "case.toml").write_text(cfg.to_toml())
+        last = limits.last_step(sim.num.dt)
+        n_total = sim.global_count()
+        log.info("%s: %d particles on %d rank(s), dx = %.4g m, h = %.4g m, dt = %.4g s, "
+                 "%d steps to t = %.4g s%s", cfg.source, n_total, comm.Get_size(), sim.num.dx,
+                 sim.num.h, sim.num.dt, last, last * sim.num.dt,
+                 f", continuing from {ckpt.path} (step {sim.step})" if ckpt else
+                 f", starting from the particles of {initial.checkpoint.path} (velocities x "
+                 f"{initial.velocity_scale:.4g})" if initial else "")
+        if sim.rank == 0:
+            warn_tensile(cfg, sim.num)
+        out = Output(outdir, sim, case, cfg)
+        if ckpt is not None:
+            out.restore(ckpt.state["output"])
+        else:
+            out.due()
+        checkpoints = Checkpointing(outdir, cfg, comm, run_id)
     try:
         end = _time_loop(sim, case, out, checkpoints, cfg, last, n_total,
                          limits.end_reason(sim.num.dt))
@@ -121,26 +141,27 @@ def _run_set_up(comm: MPI.Comm, cfg: Config, outdir: Path, limits: RunLimits, ca
         raise
     finally:
         checkpoints.restore_signals()
-    last_checkpoint = checkpoints.write(sim, out, case)
-    summary = case.finish(sim, outdir)
-    run_end = _run_end(end, out, cfg)
-    record_run_end(outdir, comm, run_end)
-    summary.update(end)
-    summary.update(run_end)
-    summary["run_id"] = run_id
-    if sim.rank == 0:
-        write_json(outdir / "summary.json", summary)
-        if end["stopped_by"].startswith("signal"):
-            log.info("stopped by %s at step %d; continue with --restart %s",
-                     end["stopped_by"][len("signal "):], sim.step, last_checkpoint.parent)
-        elif end["stopped_by"] == "max_steps":
-            log.warning("stopped at --max-steps (step %d, t = %.5g s): not a final result; "
-                        "continue with --restart %s", sim.step, sim.time,
-                        last_checkpoint.parent)
-        log.info("done: %d steps in %.1f s (time loop); %s", end["steps_this_run"],
-                 end["wall_seconds"], {k: v for k, v in summary.items()
-                                       if isinstance(v, (int, float))
-                                       and not isinstance(v, bool)})
+    with collector_paused():  # a validation plot imports matplotlib
+        last_checkpoint = checkpoints.write(sim, out, case)
+        summary = case.finish(sim, outdir)
+        run_end = _run_end(end, out, cfg)
+        record_run_end(outdir, comm, run_end)
+        summary.update(end)
+        summary.update(run_end)
+        summary["run_id"] = run_id
+        if sim.rank == 0:
+            write_json(outdir / "summary.json", summary)
+            if end["stopped_by"].startswith("signal"):
+                log.info("stopped by %s at step %d; continue with --restart %s",
+                         end["stopped_by"][len("signal "):], sim.step, last_checkpoint.parent)
+            elif end["stopped_by"] == "max_steps":
+                log.warning("stopped at --max-steps (step %d, t = %.5g s): not a final result; "
+                            "continue with --restart %s", sim.step, sim.time,
+                            last_checkpoint.parent)
+            log.info("done: %d steps in %.1f s (time loop); %s", end["steps_this_run"],
+                     end["wall_seconds"], {k: v for k, v in summary.items()
+                                           if isinstance(v, (int, float))
+                                           and not isinstance(v, bool)})
     return summary
 
 

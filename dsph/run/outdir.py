@@ -170,14 +170,23 @@ def write_run_record(outdir: Path, comm: MPI.Comm, cfg: Config, restart: Checkpo
 
 
 def _git_commit() -> str | None:
+    """HEAD of the checkout holding dsph/, "-dirty" if dsph/ differs from it (untracked
+    files included); one `git status` tells both (a process of its own costs ms)."""
     here = Path(__file__).resolve().parents[1]  # the package, dsph/
     try:
-        out = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True,
-                             text=True, timeout=10)
+        out = subprocess.run(["git", "-C", str(here), "status", "--porcelain=v2", "--branch",
+                              "--", "."], capture_output=True, text=True, timeout=10)
     except (OSError, subprocess.SubprocessError):
         return None
-    if out.returncode != 0:
+    return commit_from_status(out.stdout) if out.returncode == 0 else None
+
+
+def commit_from_status(status: str) -> str | None:
+    """The commit (with "-dirty") from `git status --porcelain=v2 --branch` output; None
+    before the first commit."""
+    lines = status.splitlines()
+    oid = next((ln.split()[2] for ln in lines if ln.startswith("# branch.oid ")), None)
+    if oid is None or oid == "(initial)":
         return None
-    dirty = subprocess.run(["git", "-C", str(here), "status", "--porcelain", "--", "."],
-                           capture_output=True, text=True, timeout=10).stdout.strip()
-    return out.stdout.strip() + ("-dirty" if dirty else "")
+    dirty = any(ln and not ln.startswith("#") for ln in lines)
+    return oid + ("-dirty" if dirty else "")
