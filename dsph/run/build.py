@@ -113,10 +113,12 @@ def numerics(cfg: Config, derived: dict[str, float], domain: Domain) -> Numerics
 
 
 def setup(comm: MPI.Comm, cfg: Config, restart: Checkpoint | None = None,
-          initial: InitialState | None = None) -> tuple[Case, Simulation]:
+          initial: InitialState | None = None, case: Case | None = None
+          ) -> tuple[Case, Simulation]:
     """Build this rank's particles (or take them from a checkpoint, to continue that run or,
-    as `initial`, to start a new one from its particles) and the simulation."""
-    case = make_case(cfg)
+    as `initial`, to start a new one from its particles) and the simulation; `case`: the
+    case of cfg if the caller made it already (a porous geometry takes long to build)."""
+    case = make_case(cfg) if case is None else case
     domain = case.domain()
     derived = derived_numbers(cfg, case)
     num = numerics(cfg, derived, domain)

@@ -73,9 +73,10 @@ def run(comm: MPI.Comm, cfg: Config, outdir: Path, limits: RunLimits,
                        None if ckpt is None else run_id, overwrite, restart, initial_state)
         initial = (load_initial_state(comm, cfg, initial_state, velocity_scale)
                    if initial_state is not None else None)
-        if ckpt is None and initial is None:
-            refuse_if_too_big(comm, cfg, make_case(cfg))
-        case, sim = setup(comm, cfg, ckpt, initial)
+        case = make_case(cfg) if ckpt is None and initial is None else None
+        if case is not None:
+            refuse_if_too_big(comm, cfg, case)
+        case, sim = setup(comm, cfg, ckpt, initial, case)
     try:
         return _run_set_up(comm, cfg, outdir, limits, case, sim, ckpt, initial, run_id,
                            argv if argv is not None else sys.argv)
