@@ -76,7 +76,7 @@ def _setup_logging(rank: int) -> None:
 def main(argv: list[str] | None = None) -> int:
     started = wallclock.perf_counter()
     # at exit, Python's last garbage collection would walk every object numba, h5py and
-    # matplotlib made (0.2 s) to free memory the OS takes back anyway: exempt them
+    # matplotlib made, to free memory the OS takes back anyway: exempt them
     atexit.unregister(gc.freeze)
     atexit.register(gc.freeze)
     args = _parser().parse_args(argv)

@@ -108,8 +108,8 @@ def test_run_record_commit_is_this_checkout_head():
 
 
 def test_a_new_run_builds_its_case_once(tmp_path, monkeypatch):
-    """A porous geometry takes long to build (fibres: 0.25 s): the memory check before the
-    set-up and the set-up share one."""
+    """A porous geometry takes long to build: the memory check before the set-up and the
+    set-up share one case."""
     from mpi4py import MPI
 
     from dsph.config import load

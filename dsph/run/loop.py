@@ -91,8 +91,8 @@ def run(comm: MPI.Comm, cfg: Config, outdir: Path, limits: RunLimits,
 def collector_paused() -> Iterator[None]:
     """No cyclic garbage collection inside: set-up and the end of a run import and build
     hundreds of thousands of long-lived objects (numba's compiler, h5py, matplotlib) and
-    little garbage, and each full collection would walk them all (0.1-0.3 s a run). The time
-    loop runs with the collector as the caller had it."""
+    little garbage, and each collection would walk them again. The time loop runs with the
+    collector as the caller had it."""
     enabled = gc.isenabled()
     gc.disable()
     try:
