@@ -215,7 +215,7 @@ def test_a_case_too_big_for_the_memory_is_refused_before_allocating(tmp_path):
     assert res.returncode == 2
     line = one_error_line(res)
     assert re.match(r"dsph: error: .*poiseuille.toml: up to 1,200,000,096 particles need about "
-                    r".* TB on this node .* but it has .* free", line), line
+                    r".* [GT]B on this node .* but it has .* free", line), line
     assert not list(tmp_path.glob("snapshots/*.h5"))
 
 
@@ -228,9 +228,9 @@ def test_the_refusal_counts_the_particles_when_the_box_bound_does_not_fit():
 
     cfg = load(POIS)
     case = make_case(cfg)
-    refuse_if_too_big(MPI.COMM_SELF, cfg, case, available=336 * 1500.0 + 1)  # fits
-    with pytest.raises(ResourceError, match=r" 336 particles need about 504 kB"):
-        refuse_if_too_big(MPI.COMM_SELF, cfg, case, available=336 * 1500.0 - 1)
+    refuse_if_too_big(MPI.COMM_SELF, cfg, case, available=336 * 700.0 + 1)  # fits
+    with pytest.raises(ResourceError, match=r" 336 particles need about 235 kB"):
+        refuse_if_too_big(MPI.COMM_SELF, cfg, case, available=336 * 700.0 - 1)
 
 
 # --- what stopped a run --------------------------------------------------------------------

@@ -20,8 +20,8 @@ from dsph.config import Config
 
 # Peak memory = BYTES_PER_PROCESS + N x the slope per particle, and the step rates, measured
 # with tools/bench.py's cases (docs/performance.md, "What dsph check estimates from").
-BYTES_PER_PARTICLE = {"2d": 1500.0, "3d": 4600.0, "2d-two-phase": 1500.0,
-                      "3d-two-phase": 4600.0}
+BYTES_PER_PARTICLE = {"2d": 700.0, "3d": 1700.0, "2d-two-phase": 800.0,
+                      "3d-two-phase": 2000.0}
 BYTES_PER_PROCESS = 300e6
 STEPS_PER_SECOND_PER_CORE = {"2d": 6.0e5, "3d": 4.4e4, "2d-two-phase": 1.2e5}
 STEPS_PER_SECOND_PER_CORE["3d-two-phase"] = (
