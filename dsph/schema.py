@@ -44,6 +44,13 @@ def positive(v: Any) -> str | None:
     return None if v > 0 else "must be > 0"
 
 
+def at_least(least: float) -> Callable[[Any], str | None]:
+    """The check "must be >= least"."""
+    def check(v: Any) -> str | None:
+        return None if v >= least else f"must be >= {least:g}"
+    return check
+
+
 def non_negative(v: Any) -> str | None:
     return None if v >= 0 else "must be >= 0"
 

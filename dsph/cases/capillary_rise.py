@@ -40,7 +40,7 @@ from dsph.domain import Domain
 from dsph.geometry.lattice import lattice_in_slab
 from dsph.parallel.reductions import max_over_ranks, sums_over_ranks
 from dsph.particles import FLUID, WALL
-from dsph.schema import ConfigError, Key, positive
+from dsph.schema import ConfigError, Key, at_least, positive
 
 
 def capillary_length(sigma: float, rho_w: float, rho_n: float, g: float) -> float:
@@ -97,7 +97,7 @@ class CapillaryRise(Case):
     SCHEMA = {
         "gap": Key("float", 10e-3, "gap width D between the plates' inner faces [m]",
                    check=positive),
-        "resolution": Key("int", 40, "D / dx", check=lambda v: None if v >= 4 else "must be >= 4"),
+        "resolution": Key("int", 40, "D / dx", check=at_least(4)),
         "width": Key("float", 8.0, "width of the periodic box along x, in units of D",
                      check=positive),
         "height": Key("float", 9.0, "height of the box (inside the floor and top walls), in "
@@ -107,7 +107,7 @@ class CapillaryRise(Case):
         "gap_fill": Key("float", 0.0, "initial height of the wetting column inside the gap above "
                         "the reservoir, in units of D: 0 = the thesis' flat start; near Jurin's "
                         "height the run skips most of the rise and its slowly damped swings",
-                        check=lambda v: None if v >= 0 else "must be >= 0"),
+                        check=at_least(0)),
         "plate_bottom": Key("float", 1.0, "height of the plates' lower ends above the floor, in "
                             "units of D", check=positive),
         "plate_top": Key("float", 8.0, "height of the plates' upper ends above the floor, in "

@@ -21,7 +21,7 @@ from dsph.cases.base import Case, InitialParticles
 from dsph.domain import Domain
 from dsph.geometry.lattice import lattice_in_slab
 from dsph.particles import FLUID, WALL
-from dsph.schema import Derived, Key, positive
+from dsph.schema import Derived, Key, at_least, positive
 
 
 def _viscosity_from_reynolds(data: dict[str, dict[str, Any]]) -> float:
@@ -45,7 +45,7 @@ class Cavity(Case):
     SCHEMA = {
         "length": Key("float", 1.0, "side L of the cavity [m]", check=positive),
         "resolution": Key("int", 100, "particles along a side, L / dx",
-                          check=lambda v: None if v >= 8 else "must be >= 8"),
+                          check=at_least(8)),
         "reynolds": Key("float", 100.0, "Re = rho U_lid L / mu; Ghia's data exist for 100, 400 "
                         "and 1000", check=positive),
         "lid_velocity": Key("float", 1.0, "lid speed U_lid [m/s]", check=positive),

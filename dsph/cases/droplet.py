@@ -25,7 +25,7 @@ from dsph.domain import Domain
 from dsph.geometry.lattice import lattice_in_slab
 from dsph.parallel.reductions import sums_over_ranks
 from dsph.particles import FLUID, WALL
-from dsph.schema import ConfigError, Key, positive
+from dsph.schema import ConfigError, Key, at_least, positive
 
 
 def rayleigh_velocity(x: np.ndarray, u0: float, r0: float) -> np.ndarray:
@@ -76,7 +76,7 @@ class Droplet(Case):
                       check=positive),
         "shape": Key("str", "square", "initial shape: square (cube) of the same volume, or circle "
                      "(sphere)", choices=("square", "circle")),
-        "resolution": Key("int", 16, "R / dx", check=lambda v: None if v >= 3 else "must be >= 3"),
+        "resolution": Key("int", 16, "R / dx", check=at_least(3)),
         "box": Key("float", 4.0, "side of the fluid box inside the walls, in units of R",
                    check=lambda v: None if v > 0 else "must be > 0"),
         "velocity": Key("str", "rest", "initial velocity: rest (§4.4) or rayleigh, the field "

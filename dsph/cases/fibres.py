@@ -9,7 +9,7 @@ import math
 from dsph.cases.porous_flow import PorousFlow
 from dsph.geometry.fibres import NARVAEZ, random_packing, square_array
 from dsph.geometry.microstructure import GeometryError
-from dsph.schema import ConfigError, Key, fraction, non_negative, positive
+from dsph.schema import ConfigError, Key, at_least, fraction, non_negative, positive
 
 
 class FibreFlow(PorousFlow):
@@ -34,7 +34,7 @@ class FibreFlow(PorousFlow):
                        optional=True, check=non_negative),
         "seed": Key("int", 0, "random seed of the packing (random, narvaez)"),
         "resolution": Key("int", 200, "particles along S1, S1 / dx (thesis: 1280 for narvaez)",
-                          check=lambda v: None if v >= 8 else "must be >= 8"),
+                          check=at_least(8)),
     }
 
     def __init__(self, cfg) -> None:

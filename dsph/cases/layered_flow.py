@@ -24,7 +24,7 @@ from dsph.domain import Domain
 from dsph.geometry.lattice import lattice_in_slab
 from dsph.parallel.reductions import sums_over_ranks
 from dsph.particles import FLUID, WALL
-from dsph.schema import ConfigError, Key, positive
+from dsph.schema import ConfigError, Key, at_least, positive
 
 
 def profile(y: np.ndarray, a: float, L: float, g: float, rho_w: float, mu_w: float,
@@ -45,9 +45,9 @@ class LayeredFlow(Case):
     SCHEMA = {
         "width": Key("float", 1e-3, "plate separation 2L [m]", check=positive),
         "resolution": Key("int", 45, "particles across the gap, 2L / dx",
-                          check=lambda v: None if v >= 6 else "must be >= 6"),
+                          check=at_least(6)),
         "columns": Key("int", 6, "particle columns along the periodic flow direction x",
-                       check=lambda v: None if v >= 1 else "must be >= 1"),
+                       check=at_least(1)),
         "saturation_n": Key("float", 0.5, "non-wetting saturation S_n = A / L of the core layer "
                             "|y| < A (rounded to whole lattice rows)",
                             check=lambda v: None if 0 < v < 1 else "must lie strictly between 0 "

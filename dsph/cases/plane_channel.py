@@ -7,16 +7,16 @@ from __future__ import annotations
 
 from dsph.cases.porous_flow import PorousFlow
 from dsph.geometry.microstructure import PlaneChannel
-from dsph.schema import Key, positive
+from dsph.schema import Key, at_least, positive
 
 
 class PlaneChannelFlow(PorousFlow):
     SCHEMA = {
         "width": Key("float", 1e-3, "plate separation H [m]", check=positive),
         "resolution": Key("int", 20, "particles across the gap, H / dx",
-                          check=lambda v: None if v >= 4 else "must be >= 4"),
+                          check=at_least(4)),
         "columns": Key("int", 8, "particle columns along each periodic axis",
-                       check=lambda v: None if v >= 1 else "must be >= 1"),
+                       check=at_least(1)),
     }
 
     def __init__(self, cfg) -> None:

@@ -19,7 +19,7 @@ from dsph.cases.base import Case, InitialParticles
 from dsph.domain import Domain
 from dsph.geometry.lattice import lattice_in_slab
 from dsph.particles import FLUID, WALL
-from dsph.schema import ConfigError, Key, non_negative_entries, positive
+from dsph.schema import ConfigError, Key, at_least, non_negative_entries, positive
 
 
 def series_velocity(y: np.ndarray, t: float, g: float, rho: float, mu: float, L: float,
@@ -41,7 +41,7 @@ class Poiseuille(Case):
         "resolution": Key("int", 20, "particles across the gap, L / dx", check=lambda v: None
                           if v >= 4 else "must be >= 4"),
         "columns": Key("int", 12, "particle columns along the periodic flow direction",
-                       check=lambda v: None if v >= 1 else "must be >= 1"),
+                       check=at_least(1)),
         "check_times": Key("floats", [2.0, 10.0, 30.0], "times [s] at which the profile is "
                            "compared with the series solution", check=non_negative_entries),
     }

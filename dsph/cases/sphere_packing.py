@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dsph.cases.porous_flow import PorousFlow
 from dsph.geometry.sphere_packing import LATTICES, PackingError, SpherePacking
-from dsph.schema import ConfigError, Key, positive
+from dsph.schema import ConfigError, Key, at_least, positive
 
 
 class SpherePackingFlow(PorousFlow):
@@ -19,7 +19,7 @@ class SpherePackingFlow(PorousFlow):
                         "must lie strictly between 0 and 1"),
         "length": Key("float", 1e-3, "unit-cell side L [m]", check=positive),
         "resolution": Key("int", 30, "particles along a cell side, L / dx",
-                          check=lambda v: None if v >= 8 else "must be >= 8"),
+                          check=at_least(8)),
     }
 
     def __init__(self, cfg) -> None:
