@@ -357,3 +357,14 @@ def test_dsph_plot_of_a_directory_without_a_run_is_one_line(tmp_path):
     res = dsph("plot", str(tmp_path))
     assert res.returncode == 2
     assert "no diagnostics.csv" in one_error_line(res)
+
+
+def test_overwrite_keeps_the_old_run_when_the_new_case_is_refused(tmp_path):
+    """--overwrite clears a directory only once every input is accepted: a case refused for
+    a bad value leaves the old run's files as they were."""
+    out = tmp_path / "out"
+    assert dsph("run", str(POIS), "--out", str(out), "--max-steps", "2").returncode == 0
+    before = sorted(p.relative_to(out) for p in out.rglob("*"))
+    res = dsph("run", str(POIS), "--out", str(out), "--overwrite", "--set", "time.dt=1.0")
+    assert res.returncode == 2 and "[time] dt" in one_error_line(res)
+    assert sorted(p.relative_to(out) for p in out.rglob("*")) == before

@@ -69,14 +69,15 @@ def run(comm: MPI.Comm, cfg: Config, outdir: Path, limits: RunLimits,
         ckpt = load_restart(comm, cfg, restart) if restart is not None else None
         continued = None if ckpt is None else ckpt.attrs.get("run_id")
         run_id = continued or new_run_id()
-        prepare_outdir(comm, outdir, cfg["checkpoint"]["directory"],
-                       None if ckpt is None else run_id, overwrite, restart, initial_state)
         initial = (load_initial_state(comm, cfg, initial_state, velocity_scale)
                    if initial_state is not None else None)
         case = make_case(cfg) if ckpt is None and initial is None else None
         if case is not None:
             refuse_if_too_big(comm, cfg, case)
         case, sim = setup(comm, cfg, ckpt, initial, case)
+        # only now, with every input accepted, may --overwrite clear the directory's old run
+        prepare_outdir(comm, outdir, cfg["checkpoint"]["directory"],
+                       None if ckpt is None else run_id, overwrite, restart, initial_state)
     try:
         return _run_set_up(comm, cfg, outdir, limits, case, sim, ckpt, initial, run_id,
                            argv if argv is not None else sys.argv)
