@@ -3,13 +3,18 @@
 An integrator gets the simulation's services (`StepServices`: the fields at the current state,
 an evaluation with the current lists, the step's one reduction, provisional lists) and returns
 the new state with the summary of its checks; `Simulation.advance` then stops on a failed check
-or commits the state. `PredictorCorrector` is the thesis' scheme (3.64)-(3.66).
+or commits the state. Two integrators (`[time] integrator`):
+
+- `PredictorCorrector`, the thesis' scheme (3.64)-(3.66): two force evaluations per step;
+- `KickDriftKick`, velocity Verlet as Adami et al. (2013, J. Comput. Phys. 241) and PySPH step
+  it: one force evaluation per step, at the new positions, whose accelerations (and transport
+  shift) are carried as particle fields into the next step's first kick.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
@@ -17,7 +22,7 @@ import numpy as np
 from dsph.neighbourhood import Neighbourhood
 from dsph.numerics import Numerics
 from dsph.particles import Particles
-from dsph.schemes import Fields, NoCorrection, TransportVelocity
+from dsph.schemes import Fields, NoCorrection, TransportVelocity, make_position_correction
 from dsph.step_summary import Scan, StepSummary
 
 
@@ -27,6 +32,11 @@ class StepServices(Protocol):
     particles: Particles
     num: Numerics
     neighbourhood: Neighbourhood | None
+
+    def prepare_lists(self) -> None:
+        """Make the lists valid for this step (rebuilding, and re-homing the owned particles
+        first, if they might not last to the step's evaluation point); comes before any use
+        of the particle arrays. Releases fields cached at the current state."""
 
     def current_fields(self) -> Fields:
         """Fields at the current state; may rebuild the lists (and re-home the owned
@@ -59,10 +69,22 @@ class StepResult:
     fields: Fields  # of the step's last force evaluation (kept for a failure snapshot)
     summary: StepSummary
     scan: Scan
+    carry: dict[str, np.ndarray] = field(default_factory=dict)  # particle fields to commit
 
 
 class Integrator(ABC):
     """One time step dt of the owned particles."""
+
+    # where in the step the forces are evaluated, in units of dt: the lists must reach there
+    lookahead: float = 0.5
+
+    def state(self) -> dict[str, int]:
+        """What a checkpoint must keep besides the particle fields."""
+        return {}
+
+    def restore(self, state: dict[str, int]) -> None:
+        """After a restart, from `state()` of the checkpoint (empty for older ones)."""
+        return None
 
     @abstractmethod
     def step(self, sim: StepServices, flags: np.ndarray) -> StepResult:
@@ -98,3 +120,83 @@ class PredictorCorrector(Integrator):
             # built there (a global decision, so every rank redoes it)
             sim.rebuild_provisional(x_pred)
             mid = sim.evaluate(x_pred, u_pred)
+
+
+class KickDriftKick(Integrator):
+    """Velocity Verlet with a predicted velocity for the velocity-dependent forces (the
+    modified velocity Verlet of Groot & Warren 1997, J. Chem. Phys. 107, eq. (26), lambda = 1;
+    the kick-drift-kick of Adami et al. 2013 and PySPH otherwise):
+
+        u_{n+1/2} = u_n + dt/2 a_n,
+        x_{n+1}   = x_n + dt (u_{n+1/2} + du_n),
+        a_{n+1}   = a(x_{n+1}, u_n + dt a_n),
+        u_{n+1}   = u_{n+1/2} + dt/2 a_{n+1},
+
+    with du_n the transport-velocity shift (zero without the correction). Evaluating the
+    viscous forces with u_{n+1/2}, as the plain kick-drift-kick does, makes the scheme first
+    order in them; the predicted u_n + dt a_n keeps it second order. One force evaluation per
+    step; a_n and du_n are the particle fields `acc` and `shift`, so they move with their
+    particles between ranks and a checkpoint keeps them (a restart continues bit for bit).
+    Without them (the first step, a checkpoint of the other integrator) they are evaluated
+    at the current state."""
+
+    lookahead = 1.0
+
+    def __init__(self, position_correction: NoCorrection | TransportVelocity) -> None:
+        self.position_correction = position_correction
+        self.carried = False  # acc and shift hold the last evaluation's values
+
+    def state(self) -> dict[str, int]:
+        return {"carried": int(self.carried)}
+
+    def restore(self, state: dict[str, int]) -> None:
+        self.carried = bool(state.get("carried", 0))
+
+    def step(self, sim: StepServices, flags: np.ndarray) -> StepResult:
+        P, dt = sim.particles, sim.num.dt
+        if self.carried:
+            sim.prepare_lists()  # first: a rebuild may wrap, migrate or reorder
+            a0, du0 = P.acc, P.shift
+        else:
+            now = sim.current_fields()
+            a0, du0 = now.acc, self._shift(P, sim, now)
+            sim.prepare_lists()  # lets go of the cached fields
+        x0, u0 = P.x, P.u
+        u_half = u0 + 0.5 * dt * a0
+        x1 = x0 + dt * u_half
+        if du0 is not None:
+            x1 += dt * du0
+        u_pred = u0 + dt * a0
+        while True:
+            new = sim.evaluate(x1, u_pred)
+            u1 = u_half + 0.5 * dt * new.acc
+            summary, scan = sim.summarise(x0, x1, x1, u1, new, flags)
+            if not summary.mid_stale:
+                break
+            # some particle outran the lists by the step's end: evaluate again with lists
+            # built there (a global decision, so every rank does it)
+            sim.rebuild_provisional(x1)
+        carry = {"acc": new.acc}
+        du1 = self._shift(P, sim, new)
+        if du1 is not None:
+            carry["shift"] = du1
+        self.carried = True
+        return StepResult(x=x1, u=u1, fields=new, summary=summary, scan=scan, carry=carry)
+
+    def _shift(self, P: Particles, sim: StepServices, fields: Fields) -> np.ndarray | None:
+        if isinstance(self.position_correction, NoCorrection):
+            return None
+        return self.position_correction.shift(P, sim.neighbourhood, fields)
+
+
+INTEGRATORS = {"predictor_corrector": PredictorCorrector, "kick_drift_kick": KickDriftKick}
+
+
+def make_integrator(name: str, num: Numerics) -> Integrator:
+    """The integrator named by [time] integrator, with the run's position correction."""
+    try:
+        kind = INTEGRATORS[name]
+    except KeyError:
+        raise ValueError(f"unknown integrator {name!r}; choose one of "
+                         f"{', '.join(sorted(INTEGRATORS))}") from None
+    return kind(make_position_correction(num))

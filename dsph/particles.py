@@ -8,7 +8,7 @@ import numpy as np
 
 from dsph.kinds import FLUID, WALL
 
-__all__ = ["FLUID", "WALL", "FLOAT_FIELDS", "INT_FIELDS", "Particles"]
+__all__ = ["CARRIED_FIELDS", "FLUID", "WALL", "FLOAT_FIELDS", "INT_FIELDS", "Particles"]
 
 # per-particle float fields and their widths in units of dim ("d") or scalars (1)
 FLOAT_FIELDS: dict[str, str | int] = {
@@ -20,7 +20,12 @@ FLOAT_FIELDS: dict[str, str | int] = {
     "c2": 1,  # squared numerical sound speed (3.68)
     "wall_u": "d",  # velocity of the wall surface a ghost represents (3.48)
     "x_ref": "d",  # position when the neighbour lists were last built (Verlet bookkeeping)
+    "acc": "d",  # acceleration of the last evaluation, carried into the next step (KDK)
+    "shift": "d",  # transport-velocity shift of that evaluation, likewise
 }
+# fields an integrator carries from step to step: absent from older checkpoints (read as zero,
+# and the integrator then evaluates them afresh)
+CARRIED_FIELDS = ("acc", "shift")
 INT_FIELDS = ("id", "kind", "phase")
 
 

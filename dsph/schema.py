@@ -148,6 +148,11 @@ CORE_SCHEMA: dict[str, dict[str, Key]] = {
         "dt": Key("float", None, "fixed time step [s]; default: the stability bound (3.67). "
                   "A larger value than (3.67) allows is refused", optional=True,
                   check=positive),
+        "integrator": Key("str", "predictor_corrector", "time integrator: "
+                          "predictor_corrector, the thesis' (3.64)-(3.66), two force "
+                          "evaluations per step; or kick_drift_kick, velocity Verlet (Adami "
+                          "et al. 2013), one evaluation per step",
+                          choices=("predictor_corrector", "kick_drift_kick")),
     },
     "output": {
         "directory": Key("str", "out", "output directory (created)"),

@@ -207,13 +207,17 @@ class TransportVelocity:
     def correct_positions(self, x1: np.ndarray, P: Particles, nb: Neighbourhood,
                           fields: Fields) -> None:
         """x1 += dt du of the owned fluid, in place."""
+        x1 += self.num.dt * self.shift(P, nb, fields)
+
+    def shift(self, P: Particles, nb: Neighbourhood, fields: Fields) -> np.ndarray:
+        """du of the owned particles (zero for walls) from an evaluation with the lists nb."""
         num = self.num
         du_t = np.empty((nb.fluid_t.size, num.dim))
         self._shift_velocity(nb.fluid_t, nb.fluid_starts, nb.nbr, fields.pair_state, nb.ms,
                              self.scale, num.h, num.alpha, du_t)
         du = np.zeros((P.n, num.dim))
         du[nb.own_fluid] = du_t
-        x1 += num.dt * du
+        return du
 
 
 def make_position_correction(num: Numerics) -> NoCorrection | TransportVelocity:

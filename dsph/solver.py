@@ -52,13 +52,15 @@ class Simulation:
                                    rebalancing or Rebalancing(enabled=False))
         self.scheme = make_scheme(num)
         self.integrator = integrator or PredictorCorrector(make_position_correction(num))
-        self.checks = StepChecks(comm, particles, domain, num, max_density_deviation)
+        self.checks = StepChecks(comm, particles, domain, num, max_density_deviation,
+                                 self.integrator.lookahead)
         self._builder = NeighbourBuilder(num)
         self.step = 0
         self.neighbourhood: Neighbourhood | None = None  # the current lists
         self.last_evaluation: Fields | None = None  # fields of the last step's last evaluation
         self._fields_now: Fields | None = None  # forces at the current state, reused by step
         self._provisional = False  # lists built mid-step: rebuild at the next step
+        self._lists_ready = False  # prepare_lists has run at the current state
         self._summary: StepSummary | None = None  # of the last step; None: compute afresh
 
     @property
@@ -87,23 +89,33 @@ class Simulation:
     def current_fields(self) -> Fields:
         """Fields at the current state; cached so the next step starts from them."""
         if self._fields_now is None:
-            s = self._summary or self.checks.summarise_positions(self.slabs)
-            self._summary = None
-            # rebuild now if the lists would not last through this step's mid-point (x moves
-            # 0.5 dt u_pred by then; 10 % allows for the acceleration, the integrator redoes
-            # the half step for the rest)
-            if (self.neighbourhood is None or self._provisional
-                    or 2.0 * s.drift_ahead >= self.num.list_skin):
-                # the only place owned particles are wrapped, migrated, handed to new slabs or
-                # reordered: the halo plan indexes the owned arrays and must stay valid until
-                # the next rebuild. Rebuild times do not depend on the decomposition, so
-                # neither does anything done here.
-                rebalanced = self._rehome(s)
-                self._rebuild(self.particles.x)
-                if rebalanced:
-                    self._log_rebalance()
+            self.prepare_lists()
             self._fields_now = self.evaluate(self.particles.x, self.particles.u)
         return self._fields_now
+
+    def prepare_lists(self) -> None:
+        """Lists that last to this step's evaluation point, built (after re-homing the owned
+        particles) if the current ones might not; once per state. Releases fields cached at
+        the current state: the step's own evaluations follow."""
+        if self._lists_ready:
+            self._fields_now = None
+            return
+        s = self._summary or self.checks.summarise_positions(self.slabs)
+        self._summary = None
+        # rebuild now if the lists would not last to the evaluation point (x moves about
+        # lookahead dt u by then; 10 % allows for the acceleration, the integrator redoes
+        # the evaluation for the rest)
+        if (self.neighbourhood is None or self._provisional
+                or 2.0 * s.drift_ahead >= self.num.list_skin):
+            # the only place owned particles are wrapped, migrated, handed to new slabs or
+            # reordered: the halo plan indexes the owned arrays and must stay valid until
+            # the next rebuild. Rebuild times do not depend on the decomposition, so
+            # neither does anything done here.
+            rebalanced = self._rehome(s)
+            self._rebuild(self.particles.x)
+            if rebalanced:
+                self._log_rebalance()
+        self._lists_ready = True
 
     def start_accelerations(self) -> np.ndarray:
         """current_fields().acc, the cache released: a step reads nothing else of those
@@ -162,7 +174,9 @@ class Simulation:
                 self.comm, self.checks.report(result.scan)))
         P.arrays["x"] = result.x
         P.arrays["u"] = result.u
+        P.arrays.update(result.carry)
         self._fields_now = None
+        self._lists_ready = False
         self._summary = result.summary
         self.step += 1
         return result.summary.flags
@@ -173,6 +187,9 @@ class Simulation:
         neighbour lists exactly as they are now."""
         return {"has_lists": int(self.neighbourhood is not None and not self._provisional),
                 "sorted_at": int(self.ownership.sorted_at)}
+
+    def integrator_state(self) -> dict[str, int]:
+        return self.integrator.state()
 
     def restore_lists(self, state: dict[str, int]) -> None:
         """After a restart: the lists of the interrupted run, rebuilt from x_ref. The owned

@@ -24,8 +24,8 @@ class StepSummary:
     """What every rank knows after a step's one reduction."""
 
     problem: bool  # some rank found a check failing: stop
-    mid_stale: bool  # some particle's mid-step position outran the lists: redo the half step
-    drift_ahead: float  # largest |x - x_ref| + 0.55 dt |u|: rebuild before the next step?
+    mid_stale: bool  # some particle's evaluation point outran the lists: evaluate again
+    drift_ahead: float  # largest |x - x_ref| + 1.1 lookahead dt |u|: rebuild before the step?
     box_excess: float  # furthest outside the periodic box (negative: all inside)
     slab_excess: float  # furthest fluid particle outside its slab
     flags: np.ndarray  # the caller's flags, maximum over ranks
@@ -44,13 +44,15 @@ class StepChecks:
     """Checks of the owned particles after a step (or at the current positions)."""
 
     def __init__(self, comm: MPI.Comm, particles: Particles, domain: Domain, num: Numerics,
-                 max_density_deviation: float) -> None:
+                 max_density_deviation: float, lookahead: float = 0.5) -> None:
         self.comm = comm
         self.rank = comm.Get_rank()
         self.particles = particles
         self.domain = domain
         self.num = num
         self.max_density_deviation = max_density_deviation
+        # how far ahead drift_ahead looks: to the step's evaluation point, + 10 %
+        self.ahead_dt = 1.1 * lookahead * num.dt
 
     def _scan(self, slabs: Slabs, x0: np.ndarray, x_mid: np.ndarray, x1: np.ndarray,
               u1: np.ndarray, nd: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -60,7 +62,7 @@ class StepChecks:
         lo, hi = slabs.slab(self.rank)
         step_checks.scan_step(
             x0, x_mid, x1, u1, nd, p, P.m, P.rho0, P.kind == FLUID, P.x_ref,
-            0.55 * self.num.dt, np.asarray(d.lo, dtype=np.float64),
+            self.ahead_dt, np.asarray(d.lo, dtype=np.float64),
             np.asarray(d.hi, dtype=np.float64), np.asarray(d.periodic), slabs.axis, lo, hi,
             found, extent)
         return found, extent

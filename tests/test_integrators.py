@@ -68,3 +68,77 @@ def test_another_integrator_advances_the_simulation():
     assert np.array_equal(P.x, x0 + dt * u0)
     assert np.array_equal(P.u, u0 + dt * a0)
     assert sim.last_evaluation is not None
+
+
+def kdk_box(**sph):
+    raw = {"case": {"builder": "periodic_box", "dim": 2},
+           "periodic_box": {"cells": [12.0, 12.0], "dx": 0.05, "mean_velocity": [0.3, -0.2],
+                            "amplitude": 0.5, "noise": 0.1, "seed": 3},
+           "fluid": {"density": 1.0, "viscosity": 0.01},
+           "time": {"t_end": 10.0, "integrator": "kick_drift_kick"}, "sph": sph}
+    return resolve(raw)
+
+
+def test_kick_drift_kick_is_velocity_verlet_with_one_evaluation():
+    _, sim = setup(MPI.COMM_SELF, kdk_box())
+    for _ in range(3):
+        sim.advance()
+    sim.prepare_lists()  # any re-homing (which reorders the particles) before reading them
+    P, dt = sim.particles, sim.num.dt
+    a0 = P.acc.copy()
+    x0, u0 = P.x.copy(), P.u.copy()
+    u_half = u0 + 0.5 * dt * a0
+    x1 = x0 + dt * u_half
+    u_pred = u0 + dt * a0
+    calls = []
+    evaluate = sim.evaluate
+    sim.evaluate = lambda x, u: calls.append(1) or evaluate(x, u)
+    sim.advance()
+    new = evaluate(x1, u_pred)  # the one evaluation: new positions, predicted velocities
+    assert len(calls) == 1
+    assert np.array_equal(P.x, x1)
+    assert np.array_equal(P.u, u_half + 0.5 * dt * new.acc)
+    assert np.array_equal(P.acc, new.acc)  # carried into the next step's first kick
+    assert not np.array_equal(new.acc, a0)
+
+
+def test_kick_drift_kick_carries_the_transport_shift():
+    _, sim = setup(MPI.COMM_SELF, kdk_box(transport_pressure=1.0))
+    for _ in range(2):
+        sim.advance()
+    sim.prepare_lists()
+    P, dt = sim.particles, sim.num.dt
+    du0 = P.shift.copy()
+    x1 = P.x + dt * (P.u + 0.5 * dt * P.acc) + dt * du0
+    sim.advance()
+    assert np.abs(du0).max() > 0.0
+    assert np.array_equal(P.x, x1)
+    fields = sim.evaluate(P.x, P.u)
+    shift = sim.integrator.position_correction.shift(P, sim.neighbourhood, fields)
+    assert not np.array_equal(P.shift, du0)
+    assert np.abs(P.shift).max() > 0.0 and shift.shape == P.shift.shape
+
+
+def _velocities_after(integrator, dt_factor, steps):
+    """Velocities (by particle id) of a viscous Taylor-Green box with grid-scale noise after
+    `steps` steps of the default dt (at its viscous limit (3.67)) taken dt_factor times finer."""
+    raw = {"case": {"builder": "periodic_box", "dim": 2},
+           "periodic_box": {"cells": [12.0, 12.0], "dx": 0.05, "amplitude": 0.5,
+                            "mean_velocity": [0.3, -0.2], "noise": 0.1, "seed": 3},
+           "fluid": {"density": 1.0, "viscosity": 1.0},
+           "time": {"t_end": 10.0, "integrator": integrator}}
+    _, ref = setup(MPI.COMM_SELF, resolve(raw))
+    raw["time"]["dt"] = ref.num.dt / dt_factor
+    _, sim = setup(MPI.COMM_SELF, resolve(raw))
+    for _ in range(steps * dt_factor):
+        sim.advance()
+    return sim.particles.u[np.argsort(sim.particles.id)]
+
+
+def test_kick_drift_kick_is_second_order_with_viscous_forces():
+    """Errors against a 4x finer predictor-corrector run at dt and dt / 2: their ratio is 4
+    for a second-order scheme (2 if the viscous forces took u_{n+1/2}: measured 2.0)."""
+    ref = _velocities_after("predictor_corrector", 4, 20)
+    err = [np.abs(_velocities_after("kick_drift_kick", f, 20) - ref).max() for f in (1, 2)]
+    assert 3.3 < err[0] / err[1] < 4.7, err
+    assert err[0] < 5e-3 * np.abs(ref).max()

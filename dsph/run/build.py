@@ -14,6 +14,7 @@ from mpi4py import MPI
 from dsph.cases import Case, make_case
 from dsph.config import Config, ConfigError, restart_mismatches
 from dsph.domain import Domain
+from dsph.integrators import make_integrator
 from dsph.io.checkpoint import (
     Checkpoint,
     CheckpointError,
@@ -22,7 +23,7 @@ from dsph.io.checkpoint import (
 )
 from dsph.parallel.balance import Rebalancing
 from dsph.parallel.decomposition import DecompositionError, Slabs, equal_slabs
-from dsph.particles import FLUID, Particles
+from dsph.particles import CARRIED_FIELDS, FLUID, Particles
 from dsph.physics import eos, surface_stress
 from dsph.physics.kernels import kernel_spec
 from dsph.run.outdir import owner_run_id
@@ -137,12 +138,14 @@ def setup(comm: MPI.Comm, cfg: Config, restart: Checkpoint | None = None,
     rebalancing = Rebalancing(enabled=cfg["parallel"]["rebalance"],
                               threshold=cfg["parallel"]["imbalance_threshold"])
     sim = Simulation(comm, P, domain, slabs, num, rebalancing,
-                     max_density_deviation=cfg["checks"]["max_density_deviation"])
+                     max_density_deviation=cfg["checks"]["max_density_deviation"],
+                     integrator=make_integrator(cfg["time"]["integrator"], num))
     if source is not None:
         sim.migrate(walls_too=True)  # rows were read in blocks; send each to its owner
     if restart is not None:
         sim.step = int(restart.attrs["step"])
         sim.restore_lists(restart.state["lists"])
+        sim.integrator.restore(restart.state.get("integrator", {}))
         case.restore(restart.state["case"])
     return case, sim
 
@@ -193,11 +196,12 @@ def phase_properties(cfg: Config, derived: dict[str, float]
 
 def particles_from_checkpoint(dim: int, ckpt: Checkpoint) -> Particles:
     P = Particles.empty(dim, len(ckpt.rows["id"]))
-    missing = sorted(set(P.arrays) - set(ckpt.rows))
+    missing = sorted(set(P.arrays) - set(ckpt.rows) - set(CARRIED_FIELDS))
     if missing:
         raise CheckpointError(f"{ckpt.path}: checkpoint lacks particle fields {missing}")
     for name in P.arrays:
-        P.arrays[name] = np.ascontiguousarray(ckpt.rows[name]).astype(P.arrays[name].dtype)
+        if name in ckpt.rows:
+            P.arrays[name] = np.ascontiguousarray(ckpt.rows[name]).astype(P.arrays[name].dtype)
     P.check()
     return P
 

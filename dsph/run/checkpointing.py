@@ -82,7 +82,8 @@ class Checkpointing:
         return bool(flags[0] or flags[1] or by_steps), stop
 
     def write(self, sim: Simulation, out: Output, case: Case) -> Path:
-        state = {"lists": sim.list_state(), "output": out.state(), "case": case.state()}
+        state = {"lists": sim.list_state(), "integrator": sim.integrator_state(),
+                 "output": out.state(), "case": case.state()}
         attrs = {"step": sim.step, "time": sim.time, "dt": sim.num.dt,
                  "case_toml": self.case_toml, "dsph_version": __version__,
                  "run_id": self.run_id}

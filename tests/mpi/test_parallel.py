@@ -8,7 +8,7 @@ from dsph.config import resolve
 from dsph.run import setup
 
 
-def box_config(steps_t_end=10.0, **box):
+def box_config(steps_t_end=10.0, integrator="predictor_corrector", **box):
     params = {"cells": [24.0, 16.0], "dx": 0.05, "mean_velocity": [1.0, 0.4],
               "amplitude": 0.3, "noise": 0.05, "seed": 7}
     params.update(box)
@@ -17,7 +17,7 @@ def box_config(steps_t_end=10.0, **box):
         "periodic_box": params,
         "fluid": {"density": 1.0, "viscosity": 0.01},
         "sph": {"kernel": "quintic"},
-        "time": {"t_end": steps_t_end},
+        "time": {"t_end": steps_t_end, "integrator": integrator},
     })
 
 
@@ -37,13 +37,15 @@ def gathered(comm, sim):
 
 
 @pytest.mark.mpi(min_size=2)
-@pytest.mark.parametrize("dim", [2, 3])
-def test_two_ranks_bit_identical_to_one(dim):
+@pytest.mark.parametrize(("dim", "integrator"), [(2, "predictor_corrector"),
+                                                 (3, "predictor_corrector"),
+                                                 (2, "kick_drift_kick")])
+def test_two_ranks_bit_identical_to_one(dim, integrator):
     comm = MPI.COMM_WORLD
     cells = [24.0, 16.0] if dim == 2 else [24.0, 10.0, 10.0]
     mean = [1.0, 0.4] if dim == 2 else [1.0, 0.4, -0.3]
     steps = 200 if dim == 2 else 60
-    cfg = box_config(cells=cells, mean_velocity=mean)
+    cfg = box_config(cells=cells, mean_velocity=mean, integrator=integrator)
     _, sim = setup(comm, cfg)
     ids0, x0, _ = state(sim)
     owner0 = dict(zip(ids0.tolist(), [comm.Get_rank()] * len(ids0), strict=True))
@@ -131,8 +133,10 @@ def test_poiseuille_two_ranks_match_one(tmp_path_factory):
 
 
 @pytest.mark.mpi(min_size=2)
-@pytest.mark.parametrize("transport_pressure", [0.0, 1.0])
-def test_porous_flow_diagnostics_do_not_depend_on_the_rank_count(transport_pressure):
+@pytest.mark.parametrize(("transport_pressure", "integrator"), [
+    (0.0, "predictor_corrector"), (1.0, "predictor_corrector"), (1.0, "kick_drift_kick")])
+def test_porous_flow_diagnostics_do_not_depend_on_the_rank_count(transport_pressure,
+                                                                 integrator):
     """Permeability, drag split and tortuosity bound of a random fibre packing (walls on both
     ranks, fibres cut by the slab faces) after 150 steps: 2 ranks against 1, with and without
     the transport-velocity correction."""
@@ -143,7 +147,7 @@ def test_porous_flow_diagnostics_do_not_depend_on_the_rank_count(transport_press
         "fluid": {"density": 1000.0, "viscosity": 1e-3},
         "body_force": {"acceleration": [0.01, 0.0]},
         "sph": {"transport_pressure": transport_pressure},
-        "time": {"t_end": 1.0}})
+        "time": {"t_end": 1.0, "integrator": integrator}})
     comm = MPI.COMM_WORLD
     case, sim = setup(comm, cfg)
     walls_here = int(np.sum(sim.particles.kind == 1))

@@ -70,10 +70,12 @@ def diagnostics_rows(out: Path) -> tuple[list[str], list[int]]:
 
 
 @pytest.mark.mpi(min_size=2)
-def test_restart_on_two_ranks_is_bit_for_bit(shared_dir):
+@pytest.mark.parametrize("integrator", ["predictor_corrector", "kick_drift_kick"])
+def test_restart_on_two_ranks_is_bit_for_bit(shared_dir, integrator):
     comm = MPI.COMM_WORLD
     d = shared_dir
-    cfg = crossing_box(output={"progress_interval": 1000.0, "diagnostics_interval": 0.025})
+    cfg = crossing_box(output={"progress_interval": 1000.0, "diagnostics_interval": 0.025},
+                       time={"t_end": 100.0, "integrator": integrator})
     go(comm, cfg, d / "straight", 300)
     go(comm, cfg, d / "split", 120)
     go(comm, cfg, d / "split", 300, restart=d / "split" / "checkpoints" / "ckpt_00000120.h5")
