@@ -21,6 +21,7 @@ from bench_baseline import (  # noqa: E402
     Pair,
     Run,
     Runner,
+    Side,
     check_import,
     median_or_none,
     pair_order,
@@ -114,6 +115,23 @@ def test_children_run_under_mpiexec_only_on_more_than_one_rank(tmp_path):
     assert one[0] == "/usr/bin/time" and one[-6:] == ["run", "c.toml", "--max-steps", "3",
                                                        "--out", "o"]
     assert two[:3] == ["mpiexec", "-n", "2"] and two[3:] == one
+
+
+def test_settings_reach_only_this_trees_runs(tmp_path, monkeypatch):
+    runner = Runner(1, ["--max-steps", "3"], tmp_path,
+                    this_settings=("time.integrator=kick_drift_kick",))
+    seen = {}
+
+    def fake_run(cmd, cwd, **kwargs):
+        seen[Path(cwd).name] = cmd
+        return subprocess.CompletedProcess(cmd, 1, "", "stop here")
+    monkeypatch.setattr(subprocess, "run", fake_run)
+    for label in ("this", "baseline"):
+        side = Side(label, tmp_path / label, "rev")
+        with pytest.raises(BenchError):
+            runner.run(side, "2d", Path("c.toml"))
+    assert seen["this"][-2:] == ["--set", "time.integrator=kick_drift_kick"]
+    assert "--set" not in seen["baseline"]
 
 
 def git(repo: Path, *args: str) -> str:

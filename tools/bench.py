@@ -329,6 +329,9 @@ def main() -> int:
                     help="with --baseline: run to this simulated time instead of a number "
                     "of steps (for revisions whose time steps differ)")
     ap.add_argument("--json", type=Path, help="with --baseline: write every number here")
+    ap.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE",
+                    help="with --baseline: a case setting for this tree's runs only (e.g. "
+                         "time.integrator=kick_drift_kick); repeatable")
     args = ap.parse_args()
     if args.baseline:
         return baseline(args)
@@ -378,7 +381,8 @@ def baseline(args: argparse.Namespace) -> int:
             Path(__file__).resolve().parents[1], args.baseline,
             {name: case_table(name) for name in names},
             {name: args.steps or CASES[name]["steps"] for name in names},
-            args.pairs, ranks=args.ranks, t_end=args.t_end, json_path=args.json)
+            args.pairs, ranks=args.ranks, t_end=args.t_end, json_path=args.json,
+            this_settings=tuple(args.settings))
     except bench_baseline.BenchError as err:
         print(f"bench.py: error: {err}", file=sys.stderr)
         return 2

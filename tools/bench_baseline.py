@@ -185,11 +185,15 @@ class Runner:
     scratch: Path
     python: str = sys.executable
     counter: int = 0
+    this_settings: tuple[str, ...] = ()  # KEY=VALUE for this tree's runs only
 
-    def command(self, case_file: Path, out: Path, rss_file: Path) -> list[str]:
+    def command(self, case_file: Path, out: Path, rss_file: Path,
+                settings: tuple[str, ...] = ()) -> list[str]:
         timed = [GNU_TIME, "--append", "-o", str(rss_file), "-f", f"{_RSS_TAG} %M",
                  self.python, "-m", "dsph.cli", "run", str(case_file), *self.limit,
                  "--out", str(out)]
+        for setting in settings:
+            timed += ["--set", setting]
         return (["mpiexec", "-n", str(self.ranks)] if self.ranks > 1 else []) + timed
 
     def run(self, side: Side, case: str, case_file: Path) -> Run:
@@ -199,7 +203,8 @@ class Runner:
         out.mkdir(parents=True)  # fresh and empty: never a directory holding another run
         rss_file = work / "peak_rss"
         t0 = time.perf_counter()
-        done = subprocess.run(self.command(case_file, out, rss_file), cwd=side.tree,
+        settings = self.this_settings if side.label == THIS else ()
+        done = subprocess.run(self.command(case_file, out, rss_file, settings), cwd=side.tree,
                               env=child_env(side.tree), capture_output=True, text=True)
         elapsed = time.perf_counter() - t0
         if done.returncode != 0:
@@ -285,13 +290,17 @@ def machine_line(when: str) -> str:
 
 def compare(this_tree: Path, rev: str, cases: Mapping[str, Mapping[str, Any]],
             steps: Mapping[str, int], pairs: int, ranks: int = 1, t_end: float | None = None,
-            json_path: Path | None = None) -> list[CaseResult]:
+            json_path: Path | None = None, this_settings: tuple[str, ...] = ()
+            ) -> list[CaseResult]:
     """Run every case on this tree and on a worktree of rev: a warm-up each, then `pairs`
-    alternated pairs; print each pair and the medians; optionally write every number."""
+    alternated pairs; print each pair and the medians; optionally write every number.
+    this_settings: KEY=VALUE settings for this tree's runs only (an option the baseline does
+    not have, e.g. another integrator), recorded with the results."""
     if not Path(GNU_TIME).exists():
         raise BenchError(f"{GNU_TIME} (GNU time) is needed for the peak RSS of each run; "
                          f"install the 'time' package")
-    record: dict[str, Any] = {"machine_start": machine_line("start")}
+    record: dict[str, Any] = {"machine_start": machine_line("start"),
+                              "this_settings": list(this_settings)}
     print(record["machine_start"], flush=True)
     results = []
     with worktree_of(this_tree, rev) as base_tree, \
@@ -306,10 +315,11 @@ def compare(this_tree: Path, rev: str, cases: Mapping[str, Mapping[str, Any]],
         for case, table in cases.items():
             limit = (["--t-end", repr(t_end)] if t_end is not None
                      else ["--max-steps", str(steps[case])])
-            runner = Runner(ranks, limit, Path(scratch))
+            runner = Runner(ranks, limit, Path(scratch), this_settings=tuple(this_settings))
             case_file = write_case(table, Path(scratch) / f"{case}.toml")
             result = CaseResult(case)
-            print(f"{case}: {' '.join(limit)}, ranks {ranks}, {pairs} pairs", flush=True)
+            extra = f", this tree with --set {' '.join(this_settings)}" if this_settings else ""
+            print(f"{case}: {' '.join(limit)}, ranks {ranks}, {pairs} pairs{extra}", flush=True)
             for label in (THIS, BASELINE):
                 result.warmups[label] = runner.run(sides[label], case, case_file)
                 print(f"{case} warm-up (not counted): {run_line(result.warmups[label])}",
