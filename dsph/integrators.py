@@ -77,6 +77,9 @@ class Integrator(ABC):
 
     # where in the step the forces are evaluated, in units of dt: the lists must reach there
     lookahead: float = 0.5
+    # the step's last evaluation is at the state it ends in (positions, so pressures and
+    # number densities), which outputs can then read without evaluating again
+    evaluates_at_end: bool = False
 
     def state(self) -> dict[str, int]:
         """What a checkpoint must keep besides the particle fields."""
@@ -141,6 +144,7 @@ class KickDriftKick(Integrator):
     at the current state."""
 
     lookahead = 1.0
+    evaluates_at_end = True
 
     def __init__(self, position_correction: NoCorrection | TransportVelocity) -> None:
         self.position_correction = position_correction

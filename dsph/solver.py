@@ -59,6 +59,9 @@ class Simulation:
         self.neighbourhood: Neighbourhood | None = None  # the current lists
         self.last_evaluation: Fields | None = None  # fields of the last step's last evaluation
         self._fields_now: Fields | None = None  # forces at the current state, reused by step
+        # the last step's evaluation when it was made at the state the step ended in (the
+        # kick-drift-kick): its pressures and number densities are the current ones
+        self._end_fields: Fields | None = None
         self._provisional = False  # lists built mid-step: rebuild at the next step
         self._lists_ready = False  # prepare_lists has run at the current state
         self._summary: StepSummary | None = None  # of the last step; None: compute afresh
@@ -93,6 +96,12 @@ class Simulation:
             self._fields_now = self.evaluate(self.particles.x, self.particles.u)
         return self._fields_now
 
+    def state_fields(self) -> Fields:
+        """Pressure and number density at the current state (what outputs read), from the
+        last evaluation if it was made at these positions, else from current_fields(); their
+        accelerations may be at another velocity, their pair state absent."""
+        return self._fields_now or self._end_fields or self.current_fields()
+
     def prepare_lists(self) -> None:
         """Lists that last to this step's evaluation point, built (after re-homing the owned
         particles) if the current ones might not; once per state. Releases fields cached at
@@ -111,6 +120,7 @@ class Simulation:
             # reordered: the halo plan indexes the owned arrays and must stay valid until
             # the next rebuild. Rebuild times do not depend on the decomposition, so
             # neither does anything done here.
+            self._end_fields = None  # re-homing may reorder the particles
             rebalanced = self._rehome(s)
             self._rebuild(self.particles.x)
             if rebalanced:
@@ -169,12 +179,15 @@ class Simulation:
         # also of a failing step: the failure snapshot; without the packed pair state, which
         # served the step's position correction and is read by no one later
         self.last_evaluation = dataclasses.replace(result.fields, pair_state=None)
+        self._end_fields = None
         if result.summary.problem:
             raise SimulationError(f"step {self.step + 1}, " + reductions.first_report(
                 self.comm, self.checks.report(result.scan)))
         P.arrays["x"] = result.x
         P.arrays["u"] = result.u
         P.arrays.update(result.carry)
+        if self.integrator.evaluates_at_end:
+            self._end_fields = self.last_evaluation
         self._fields_now = None
         self._lists_ready = False
         self._summary = result.summary

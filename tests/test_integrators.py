@@ -142,3 +142,26 @@ def test_kick_drift_kick_is_second_order_with_viscous_forces():
     err = [np.abs(_velocities_after("kick_drift_kick", f, 20) - ref).max() for f in (1, 2)]
     assert 3.3 < err[0] / err[1] < 4.7, err
     assert err[0] < 5e-3 * np.abs(ref).max()
+
+
+def test_outputs_read_the_kick_drift_kick_evaluation_without_evaluating_again():
+    """Pressures (walls' extrapolated ones included) and number densities of the step's one
+    evaluation are those at the state it ended in, bit for bit."""
+    from pathlib import Path
+
+    from dsph.config import load
+    root = Path(__file__).resolve().parents[1]
+    cfg = load(root / "runs" / "poiseuille.toml", ["poiseuille.resolution=10",
+                                                   "time.integrator=kick_drift_kick"])
+    _, sim = setup(MPI.COMM_SELF, cfg)
+    for _ in range(5):
+        sim.advance()
+    calls = []
+    evaluate = sim.evaluate
+    sim.evaluate = lambda x, u: calls.append(1) or evaluate(x, u)
+    kept = sim.state_fields()
+    assert calls == []
+    fresh = evaluate(sim.particles.x, sim.particles.u)
+    assert np.array_equal(kept.pressure, fresh.pressure)
+    assert np.array_equal(kept.number_density, fresh.number_density)
+    assert (sim.particles.kind == 1).any()

@@ -57,7 +57,7 @@ def phase_sums(sim: Simulation, tension_wn: float) -> dict[str, np.ndarray]:
 def diagnostics(sim: Simulation) -> dict[str, float]:
     """step, time, dt, kinetic_energy, max_speed, max_density_error (global)."""
     P = sim.particles
-    f = sim.current_fields()
+    f = sim.state_fields()
     fluid = P.kind == FLUID
     u = P.u[fluid]
     ke = 0.5 * float(np.sum(P.m[fluid] * np.sum(u * u, axis=1)))

@@ -89,7 +89,7 @@ class Cavity(Case):
         """u(x = L/2, y = coords) and v(x = coords, y = L/2), normalised by U_lid."""
         P = sim.particles
         f = P.kind == FLUID
-        fields = sim.current_fields()
+        fields = sim.state_fields()
         num = sim.num
         c = coords * self.L
         half = np.full_like(c, 0.5 * self.L)

@@ -95,7 +95,7 @@ class Output:
         sim = self.sim
         if self.snapshots and self.snapshots[-1][1].endswith(f"{sim.step:08d}.h5"):
             return
-        f = sim.current_fields()
+        f = sim.state_fields()
         rel = f"snapshots/snap_{sim.step:08d}.h5"
         self._write(rel, f.pressure, f.number_density)
         n = sim.global_count()
