@@ -13,6 +13,7 @@ or commits the state. Two integrators (`[time] integrator`):
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -85,6 +86,10 @@ class Integrator(ABC):
         """What a checkpoint must keep besides the particle fields."""
         return {}
 
+    def describe(self) -> str:
+        """One line for the log."""
+        return type(self).__name__
+
     def restore(self, state: dict[str, int]) -> None:
         """After a restart, from `state()` of the checkpoint (empty for older ones)."""
         return None
@@ -99,6 +104,9 @@ class PredictorCorrector(Integrator):
     """(3.64)-(3.66): half a step with the accelerations at the start, the accelerations at
     that mid-point, then the full step from them. Positions may be corrected by the
     transport velocity (`position_correction`)."""
+
+    def describe(self) -> str:
+        return "predictor-corrector (3.64)-(3.66), two force evaluations per step"
 
     def __init__(self, position_correction: NoCorrection | TransportVelocity) -> None:
         self.position_correction = position_correction
@@ -126,32 +134,47 @@ class PredictorCorrector(Integrator):
 
 
 class KickDriftKick(Integrator):
-    """Velocity Verlet with a predicted velocity for the velocity-dependent forces (the
-    modified velocity Verlet of Groot & Warren 1997, J. Chem. Phys. 107, eq. (26), lambda = 1;
-    the kick-drift-kick of Adami et al. 2013 and PySPH otherwise):
+    """Velocity Verlet, one force evaluation per step (Adami et al. 2013, J. Comput. Phys.
+    241, eqs. (13)-(15); PySPH's kick-drift-kick), with the velocity-dependent forces at a
+    predicted velocity u~ (the modified velocity Verlet of Groot & Warren 1997, J. Chem.
+    Phys. 107, with its lambda):
 
         u_{n+1/2} = u_n + dt/2 a_n,
         x_{n+1}   = x_n + dt (u_{n+1/2} + du_n),
-        a_{n+1}   = a(x_{n+1}, u_n + dt a_n),
+        a_{n+1}   = a(x_{n+1}, u~ = u_n + lambda dt a_n),
         u_{n+1}   = u_{n+1/2} + dt/2 a_{n+1},
 
-    with du_n the transport-velocity shift (zero without the correction). Evaluating the
-    viscous forces with u_{n+1/2}, as the plain kick-drift-kick does, makes the scheme first
-    order in them; the predicted u_n + dt a_n keeps it second order. One force evaluation per
-    step; a_n and du_n are the particle fields `acc` and `shift`, so they move with their
-    particles between ranks and a checkpoint keeps them (a restart continues bit for bit).
-    Without them (the first step, a checkpoint of the other integrator) they are evaluated
-    at the current state."""
+    du_n the transport-velocity shift (zero without the correction). lambda = 1 makes the
+    scheme second order in the viscous forces; lambda = 1/2 (u~ = u_{n+1/2}, the plain
+    kick-drift-kick) first order in them. On viscous decay at rate k, the step is stable for
+    k dt < 1 / lambda, so lambda = 1 needs dt at most half the viscous bound of (3.67) (walls
+    and viscosity contrasts bring k dt above 1 at the bound: the layered flow of §4.5 blows
+    up); `predicted` chooses lambda = 1 where dt allows it, 1/2 elsewhere.
+
+    a_n and du_n are the particle fields `acc` and `shift`, so they move with their particles
+    between ranks and a checkpoint keeps them (a restart continues bit for bit). Without them
+    (the first step, a checkpoint of the other integrator) they are evaluated at the current
+    state."""
 
     lookahead = 1.0
     evaluates_at_end = True
 
-    def __init__(self, position_correction: NoCorrection | TransportVelocity) -> None:
+    def __init__(self, position_correction: NoCorrection | TransportVelocity,
+                 predicted: bool = True) -> None:
         self.position_correction = position_correction
+        self.prediction = 1.0 if predicted else 0.5  # lambda
         self.carried = False  # acc and shift hold the last evaluation's values
 
     def state(self) -> dict[str, int]:
         return {"carried": int(self.carried)}
+
+    def describe(self) -> str:
+        if self.prediction == 1.0:
+            return ("kick-drift-kick, one force evaluation per step; viscous forces at the "
+                    "predicted u_n + dt a_n (second order)")
+        return ("kick-drift-kick, one force evaluation per step; viscous forces at u_{n+1/2} "
+                "(first order in them: dt is above half the viscous bound of (3.67), where "
+                "the predicted velocity would be unstable)")
 
     def restore(self, state: dict[str, int]) -> None:
         self.carried = bool(state.get("carried", 0))
@@ -170,7 +193,7 @@ class KickDriftKick(Integrator):
         x1 = x0 + dt * u_half
         if du0 is not None:
             x1 += dt * du0
-        u_pred = u0 + dt * a0
+        u_pred = u0 + (self.prediction * dt) * a0
         while True:
             new = sim.evaluate(x1, u_pred)
             u1 = u_half + 0.5 * dt * new.acc
@@ -196,11 +219,13 @@ class KickDriftKick(Integrator):
 INTEGRATORS = {"predictor_corrector": PredictorCorrector, "kick_drift_kick": KickDriftKick}
 
 
-def make_integrator(name: str, num: Numerics) -> Integrator:
-    """The integrator named by [time] integrator, with the run's position correction."""
-    try:
-        kind = INTEGRATORS[name]
-    except KeyError:
-        raise ValueError(f"unknown integrator {name!r}; choose one of "
-                         f"{', '.join(sorted(INTEGRATORS))}") from None
-    return kind(make_position_correction(num))
+def make_integrator(name: str, num: Numerics, dt_viscous: float = math.inf) -> Integrator:
+    """The integrator named by [time] integrator, with the run's position correction;
+    dt_viscous: the viscous bound of (3.67), which decides the kick-drift-kick's lambda."""
+    correction = make_position_correction(num)
+    if name == "predictor_corrector":
+        return PredictorCorrector(correction)
+    if name == "kick_drift_kick":
+        return KickDriftKick(correction, predicted=num.dt <= 0.5 * dt_viscous)
+    raise ValueError(f"unknown integrator {name!r}; choose one of "
+                     f"{', '.join(sorted(INTEGRATORS))}")

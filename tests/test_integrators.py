@@ -119,29 +119,52 @@ def test_kick_drift_kick_carries_the_transport_shift():
     assert np.abs(P.shift).max() > 0.0 and shift.shape == P.shift.shape
 
 
-def _velocities_after(integrator, dt_factor, steps):
+def _velocities_after(integrator, dt, steps, viscosity=1.0):
     """Velocities (by particle id) of a viscous Taylor-Green box with grid-scale noise after
-    `steps` steps of the default dt (at its viscous limit (3.67)) taken dt_factor times finer."""
+    `steps` steps of dt; and the simulation."""
     raw = {"case": {"builder": "periodic_box", "dim": 2},
            "periodic_box": {"cells": [12.0, 12.0], "dx": 0.05, "amplitude": 0.5,
                             "mean_velocity": [0.3, -0.2], "noise": 0.1, "seed": 3},
-           "fluid": {"density": 1.0, "viscosity": 1.0},
+           "fluid": {"density": 1.0, "viscosity": viscosity},
            "time": {"t_end": 10.0, "integrator": integrator}}
-    _, ref = setup(MPI.COMM_SELF, resolve(raw))
-    raw["time"]["dt"] = ref.num.dt / dt_factor
+    if dt is not None:
+        raw["time"]["dt"] = dt
     _, sim = setup(MPI.COMM_SELF, resolve(raw))
-    for _ in range(steps * dt_factor):
+    for _ in range(steps):
         sim.advance()
-    return sim.particles.u[np.argsort(sim.particles.id)]
+    return sim.particles.u[np.argsort(sim.particles.id)], sim
 
 
 def test_kick_drift_kick_is_second_order_with_viscous_forces():
-    """Errors against a 4x finer predictor-corrector run at dt and dt / 2: their ratio is 4
-    for a second-order scheme (2 if the viscous forces took u_{n+1/2}: measured 2.0)."""
-    ref = _velocities_after("predictor_corrector", 4, 20)
-    err = [np.abs(_velocities_after("kick_drift_kick", f, 20) - ref).max() for f in (1, 2)]
+    """At dt <= half the viscous bound (here dt = 1/2, 1/4 of it) the viscous forces take
+    the predicted velocity: errors against a finer predictor-corrector run fall 4-fold when
+    dt halves (2-fold with u_{n+1/2}: measured 2.0)."""
+    _, ref = _velocities_after("predictor_corrector", None, 0)
+    bound = ref.num.dt  # the viscous bound (3.67) binds at this viscosity
+    exact, _ = _velocities_after("predictor_corrector", bound / 8, 80)  # the same t
+    runs = [_velocities_after("kick_drift_kick", bound / f, 10 * f) for f in (2, 4)]
+    assert all(sim.integrator.prediction == 1.0 for _, sim in runs)
+    err = [np.abs(u - exact).max() for u, _ in runs]
     assert 3.3 < err[0] / err[1] < 4.7, err
-    assert err[0] < 5e-3 * np.abs(ref).max()
+    assert err[0] < 5e-3 * np.abs(exact).max()
+
+
+def test_kick_drift_kick_at_the_viscous_bound_takes_the_half_step_velocity():
+    """At the viscous bound the predicted velocity would be unstable (k dt < 1 / lambda):
+    the viscous forces then take u_{n+1/2}, and the step is first order in them."""
+    _, sim = _velocities_after("kick_drift_kick", None, 0)
+    assert sim.integrator.prediction == 0.5
+    for _ in range(2):
+        sim.advance()
+    sim.prepare_lists()
+    P, dt = sim.particles, sim.num.dt
+    u_half = P.u + 0.5 * dt * P.acc
+    x1 = P.x + dt * u_half
+    seen = []
+    evaluate = sim.evaluate
+    sim.evaluate = lambda x, u: seen.append((x.copy(), u.copy())) or evaluate(x, u)
+    sim.advance()
+    assert np.array_equal(seen[0][0], x1) and np.array_equal(seen[0][1], u_half)
 
 
 def test_outputs_read_the_kick_drift_kick_evaluation_without_evaluating_again():

@@ -40,6 +40,11 @@ def viscous_limit_pair(fluids: list[tuple[float, float]]) -> tuple[float, float]
     return best
 
 
+def viscous_time_step(h: float, density: float, viscosity: float) -> float:
+    """The viscous part of (3.67), h^2 rho / (8 mu)."""
+    return h * h * density / (8.0 * viscosity)
+
+
 def stable_time_step(
     h: float, max_c: float, density: float, viscosity: float, body: float,
     tension: float = 0.0, min_density: float | None = None,
@@ -50,7 +55,7 @@ def stable_time_step(
     phase's density with the heavy phase's viscosity (100 times too strict for the oscillating
     droplet of §4.7). min_density (default: density) enters the capillary bound."""
     rho_min = density if min_density is None else min_density
-    limits = [0.25 * h / max_c, h * h * density / (8.0 * viscosity)]
+    limits = [0.25 * h / max_c, viscous_time_step(h, density, viscosity)]
     if body > 0.0:
         limits.append(math.sqrt(h / (16.0 * body)))
     if tension > 0.0:

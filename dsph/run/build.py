@@ -48,12 +48,14 @@ def derived_numbers(cfg: Config, case: Case) -> dict[str, float]:
     rho_c2 = max(c * rho for c, (rho, _) in zip(c2_phases, fluids, strict=True))
     dt_stable = eos.stable_time_step(h, math.sqrt(c2), *eos.viscous_limit_pair(fluids), body,
                                      sigma, min_density=min(r for r, _ in fluids))
+    dt_viscous = eos.viscous_time_step(h, *eos.viscous_limit_pair(fluids))
     dt = cfg["time"]["dt"]
     if dt is not None and dt > dt_stable * (1 + 1e-12):
         raise ConfigError(f"{cfg.source}: [time] dt: {dt:g} s exceeds the stability bound "
                           f"(3.67) of {dt_stable:g} s; remove it or choose a smaller value")
     return {"dx": dx, "h": h, "cutoff": spec.support * h, "u_ref": u_ref, "l_ref": l_ref,
             "c2": c2, "sound_speed": math.sqrt(c2), "dt_stable": dt_stable,
+            "dt_viscous": dt_viscous,
             "dt": dt if dt is not None else dt_stable,
             "p0": cfg["sph"]["background_pressure"] * rho_c2,
             "p_b": cfg["sph"]["transport_pressure"] * rho_c2}
@@ -139,7 +141,8 @@ def setup(comm: MPI.Comm, cfg: Config, restart: Checkpoint | None = None,
                               threshold=cfg["parallel"]["imbalance_threshold"])
     sim = Simulation(comm, P, domain, slabs, num, rebalancing,
                      max_density_deviation=cfg["checks"]["max_density_deviation"],
-                     integrator=make_integrator(cfg["time"]["integrator"], num))
+                     integrator=make_integrator(cfg["time"]["integrator"], num,
+                                                derived["dt_viscous"]))
     if source is not None:
         sim.migrate(walls_too=True)  # rows were read in blocks; send each to its owner
     if restart is not None:
