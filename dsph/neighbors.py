@@ -1,7 +1,8 @@
 """Cell-linked list and neighbour lists (numba).
 
-Cells form a Cartesian grid of edge >= k h whose cell boundaries are the same on every rank
-(a rank's grid is a window of one global grid, with an empty padding layer on every side). Inside a
+Cells form a Cartesian grid of edge (list radius) / reach whose cell boundaries are the same on
+every rank (a rank's grid is a window of one global grid, with `reach` empty padding layers on
+every side); a particle's neighbours lie in the (2 reach + 1)^dim cells around its own. Inside a
 cell, particles are ordered by (global id, periodic-image code). The neighbours of a particle are
 therefore visited in an order that does not depend on how the domain is decomposed, which is what
 makes one-rank and many-rank runs bit-identical.
@@ -17,21 +18,24 @@ import numpy as np
 from dsph.kinds import FLUID
 
 
-def stencil_offsets(ncell: np.ndarray) -> np.ndarray:
-    """Linear index offsets of the 3^dim cells around a cell (fixed, decomposition-free order)."""
+def stencil_offsets(ncell: np.ndarray, reach: int = 1) -> np.ndarray:
+    """Linear index offsets of the (2 reach + 1)^dim cells around a cell (fixed,
+    decomposition-free order)."""
     dim = len(ncell)
     strides = np.ones(dim, dtype=np.int64)
     for a in range(1, dim):
         strides[a] = strides[a - 1] * ncell[a - 1]
     offsets = []
-    for combo in np.ndindex(*(3,) * dim):
-        offsets.append(sum((c - 1) * s for c, s in zip(combo[::-1], strides, strict=True)))
+    for combo in np.ndindex(*(2 * reach + 1,) * dim):
+        offsets.append(sum((c - reach) * s for c, s in zip(combo[::-1], strides,
+                                                            strict=True)))
     return np.array(offsets, dtype=np.int64)
 
 
 @numba.njit(cache=True, error_model="numpy")
-def bin_particles(x, origin, inv_cell, first_cell, ncell):
-    """Local linear cell index of each particle; second value: first particle off the grid or -1.
+def bin_particles(x, origin, inv_cell, first_cell, ncell, reach):
+    """Local linear cell index of each particle; second value: first particle off the grid (in
+    the `reach` padding layers or beyond) or -1.
 
     The global cell index floor((x - origin) / cell) is computed from global constants and the
     local window subtracted as an integer, so that the binning is identical on every rank.
@@ -44,10 +48,10 @@ def bin_particles(x, origin, inv_cell, first_cell, ncell):
         stride = 1
         for a in range(dim):
             k = np.int64(math.floor((x[i, a] - origin[a]) * inv_cell)) - first_cell[a]
-            if k < 1 or k > ncell[a] - 2:
+            if k < reach or k > ncell[a] - 1 - reach:
                 if bad < 0:
                     bad = i
-                k = 1
+                k = reach
             c += k * stride
             stride *= ncell[a]
         cell[i] = c

@@ -25,6 +25,11 @@ from dsph.parallel.decomposition import Slabs
 from dsph.parallel.halo import HaloTransfer
 from dsph.particles import Particles
 
+# Cells of the list radius / REACH: the (2 REACH + 1)^dim cells around a particle's cover its
+# list sphere more tightly than 3^dim cells of the full radius (in 3D 0.58 times the candidates
+# to test, in 2D 0.69; a list build 0.73 / 0.79 times the time), cells of a third no better.
+REACH = 2
+
 
 @dataclass
 class CellGrid:
@@ -34,10 +39,11 @@ class CellGrid:
     cell: float
     first: np.ndarray  # global index of the window's first (padding) cell per axis
     ncell: np.ndarray
-    stencil: np.ndarray = field(init=False)
+    reach: int = 1  # cells per side a particle's neighbours may lie in (and padding layers)
+    stencil: np.ndarray = field(init=False)  # linear offsets of the stencil's cells
 
     def __post_init__(self) -> None:
-        self.stencil = stencil_offsets(self.ncell)
+        self.stencil = stencil_offsets(self.ncell, self.reach)
 
     @property
     def total(self) -> int:
@@ -45,11 +51,12 @@ class CellGrid:
 
     def cells(self, x: np.ndarray) -> tuple[np.ndarray, int]:
         """Local cell of each position; second value: first position off the grid or -1."""
-        return bin_particles(x, self.origin, 1.0 / self.cell, self.first, self.ncell)
+        return bin_particles(x, self.origin, 1.0 / self.cell, self.first, self.ncell,
+                             self.reach)
 
 
 def make_grid(domain: Domain, slabs: Slabs, rank: int, num: Numerics) -> CellGrid:
-    cell = num.cutoff + num.list_skin  # the 3^dim stencil must reach the list radius
+    cell = (num.cutoff + num.list_skin) / REACH  # REACH cells span the list radius
     width = num.halo_width
     origin = np.asarray(domain.lo, dtype=float) - 2.0 * width
     first = np.zeros(domain.dim, dtype=np.int64)
@@ -61,11 +68,11 @@ def make_grid(domain: Domain, slabs: Slabs, rank: int, num: Numerics) -> CellGri
             wlo, whi = domain.lo[a], domain.hi[a]
         wlo -= width
         whi += width
-        f = math.floor((wlo - origin[a]) / cell) - 1
-        last = math.floor((whi - origin[a]) / cell) + 1
+        f = math.floor((wlo - origin[a]) / cell) - REACH
+        last = math.floor((whi - origin[a]) / cell) + REACH
         first[a] = f
         ncell[a] = last - f + 1
-    return CellGrid(origin=origin, cell=cell, first=first, ncell=ncell)
+    return CellGrid(origin=origin, cell=cell, first=first, ncell=ncell, reach=REACH)
 
 
 @dataclass
