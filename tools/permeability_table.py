@@ -30,11 +30,11 @@ from dsph.geometry.sphere_packing import porosity_range
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run_point(lattice: str, phi: float, n: int, out: Path) -> dict:
+def run_point(lattice: str, phi: float, n: int, out: Path, settings: list[str]) -> dict:
     name = f"{lattice}_{phi:g}_{n}"
     where = study.run_point(ROOT / "runs/sphere_packing.toml", [
         f"sphere_packing.lattice={lattice}", f"sphere_packing.porosity={phi}",
-        f"sphere_packing.resolution={n}"], out / name, log=out / f"{name}.log")
+        f"sphere_packing.resolution={n}", *settings], out / name, log=out / f"{name}.log")
     result = where / "validation.json"
     v = json.loads(result.read_text())
     summary = json.loads((where / "summary.json").read_text())
@@ -55,12 +55,14 @@ def main() -> int:
     ap.add_argument("--porosities", type=float, nargs="+", default=[0.3, 0.476, 0.6, 0.8])
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", type=Path, default=ROOT / "out/permeability_table")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a case setting for every point (repeatable)")
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     table = [(lat, phi, n) for n in args.resolution for lat in args.lattices
              for phi in args.porosities if porosity_range(lat)[0] < phi < 1.0]
     with study.points_pool(args.jobs) as pool:
-        rows = list(pool.map(lambda p: run_point(*p, args.out), table))
+        rows = list(pool.map(lambda p: run_point(*p, args.out, args.set), table))
     study.write_csv(rows, args.out / "permeability_table.csv")
     lines = ["| lattice | phi | L/dx | phi (particles) | k/D^2 SPH | Carman-Kozeny | "
              "Zick & Homsy | SPH / Z&H - 1 | Re | Ma |", "|" + "---|" * 10]
