@@ -20,7 +20,8 @@ from dsph.kinds import FLUID
 
 def stencil_offsets(ncell: np.ndarray, reach: int = 1) -> np.ndarray:
     """Linear index offsets of the (2 reach + 1)^dim cells around a cell (fixed,
-    decomposition-free order)."""
+    decomposition-free order: axis 0 fastest, so every 2 reach + 1 consecutive offsets are
+    one row of adjacent cells)."""
     dim = len(ncell)
     strides = np.ones(dim, dtype=np.int64)
     for a in range(1, dim):
@@ -90,12 +91,16 @@ def sort_into_cells(cell, key_id, key_image, ncells_total):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def build_neighbour_lists(x, kind, cell, cell_start, stencil, targets, cutoff, nbr_start, nbr):
+def build_neighbour_lists(x, kind, cell, cell_start, rows, span, targets, cutoff, nbr_start,
+                          nbr):
     """Neighbour lists (CSR) of `targets` within `cutoff`, in cell-sorted index space.
 
-    Fluid targets list every neighbour; wall targets list fluid neighbours only (all the wall
-    extrapolation needs). A particle is not its own neighbour. Returns the number of pairs
-    found: if it exceeds nbr.size the lists are incomplete and the caller retries larger.
+    The stencil is walked as rows of `span` cells consecutive along axis 0 (`rows`: offset of
+    each row's first cell): their particles are one contiguous range of the cell-sorted
+    arrays, visited in the order of the full stencil. Fluid targets list every neighbour;
+    wall targets list fluid neighbours only (all the wall extrapolation needs). A particle is
+    not its own neighbour. Returns the number of pairs found: if it exceeds nbr.size the
+    lists are incomplete and the caller retries larger.
     """
     n_t = targets.size
     three = x.shape[1] == 3
@@ -109,9 +114,9 @@ def build_neighbour_lists(x, kind, cell, cell_start, stencil, targets, cutoff, n
         xi0, xi1 = x[i, 0], x[i, 1]
         xi2 = x[i, 2] if three else 0.0
         c = cell[i]
-        for s in range(stencil.size):
-            cc = c + stencil[s]
-            for k in range(cell_start[cc], cell_start[cc + 1]):
+        for s in range(rows.size):
+            cc = c + rows[s]
+            for k in range(cell_start[cc], cell_start[cc + span]):
                 if k == i:
                     continue
                 if not fluid_target and kind[k] != FLUID:

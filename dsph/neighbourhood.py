@@ -25,10 +25,10 @@ from dsph.parallel.decomposition import Slabs
 from dsph.parallel.halo import HaloTransfer
 from dsph.particles import Particles
 
-# Cells of the list radius / REACH: the (2 REACH + 1)^dim cells around a particle's cover its
-# list sphere more tightly than 3^dim cells of the full radius (in 3D 0.58 times the candidates
-# to test, in 2D 0.69; a list build 0.73 / 0.79 times the time), cells of a third no better.
-REACH = 2
+# Cells of the list radius / REACH: the (2 REACH + 1)^dim cells around a particle cover its
+# list sphere more tightly than 3^dim cells of the full radius (fewer candidates to test), and
+# walked as rows of adjacent cells their particles are contiguous (few, long inner loops).
+REACH = 3
 
 
 @dataclass
@@ -40,10 +40,15 @@ class CellGrid:
     first: np.ndarray  # global index of the window's first (padding) cell per axis
     ncell: np.ndarray
     reach: int = 1  # cells per side a particle's neighbours may lie in (and padding layers)
-    stencil: np.ndarray = field(init=False)  # linear offsets of the stencil's cells
+    rows: np.ndarray = field(init=False)  # linear offset of each stencil row's first cell
 
     def __post_init__(self) -> None:
-        self.stencil = stencil_offsets(self.ncell, self.reach)
+        self.rows = np.ascontiguousarray(stencil_offsets(self.ncell, self.reach)[::self.span])
+
+    @property
+    def span(self) -> int:
+        """Cells in a stencil row."""
+        return 2 * self.reach + 1
 
     @property
     def total(self) -> int:
@@ -186,7 +191,7 @@ class NeighbourBuilder:
         while True:
             nbr_start = np.empty(targets.size + 1, dtype=np.int64)
             nbr = np.empty(self._capacity, dtype=dtype)
-            needed = build_neighbour_lists(xs, kinds, cells, cell_start, grid.stencil,
+            needed = build_neighbour_lists(xs, kinds, cells, cell_start, grid.rows, grid.span,
                                            targets, cutoff, nbr_start, nbr)
             if needed <= self._capacity:
                 # the capacity's untouched tail is given back in place (realloc), not copied
