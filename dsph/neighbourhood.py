@@ -24,6 +24,7 @@ from dsph.parallel import exchange
 from dsph.parallel.decomposition import Slabs
 from dsph.parallel.halo import HaloTransfer
 from dsph.particles import Particles
+from dsph.physics import gather
 
 
 @dataclass
@@ -87,6 +88,11 @@ class Neighbourhood:
     ms: np.ndarray  # masses, cell-ordered
     mus: np.ndarray  # viscosities, cell-ordered
     phases: np.ndarray  # cell-ordered
+    # material of the owned walls in target order, for the ghost pass (3.54): constant
+    # between builds, so gathered once per build rather than once per evaluation
+    wall_rho0: np.ndarray
+    wall_c2: np.ndarray
+    wall_u: np.ndarray
 
     @property
     def fluid_starts(self) -> np.ndarray:
@@ -102,15 +108,18 @@ class Neighbourhood:
         """Cell-order rows of all owned targets, fluid then walls."""
         return np.concatenate([self.fluid_t, self.wall_t])
 
-    def to_cell_order(self, *owned: np.ndarray) -> list[np.ndarray]:
-        """Cell-ordered arrays of all rows, owned rows from `owned` (storage order), halo rows
-        zero until a refresh fills them."""
-        out = []
-        for a in owned:
-            c = np.zeros((self.n_rows,) + a.shape[1:], dtype=a.dtype)
-            c[self.own_pos] = a
-            out.append(c)
-        return out
+    @property
+    def halo_rows(self) -> np.ndarray:
+        """Cell-order rows of the halo particles."""
+        return self.halo.recv_pos
+
+    def to_cell_order(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Cell-ordered positions and velocities of all rows, owned rows from x and u
+        (storage order), halo rows zero until a refresh fills them."""
+        shape = (self.n_rows, x.shape[1])
+        xs, vs = np.empty(shape), np.empty(shape)
+        gather.owned_into_rows(x, u, self.own_pos, self.halo_rows, xs, vs)
+        return xs, vs
 
 
 class NeighbourBuilder:
@@ -164,7 +173,8 @@ class NeighbourBuilder:
             nbr_start=nbr_start, nbr=nbr, kinds=kinds,
             ms=np.concatenate([P.m, halo_f[:, d]])[order],
             mus=np.concatenate([P.mu, halo_f[:, d + 1]])[order],
-            phases=np.ascontiguousarray(np.concatenate([P.phase, halo_i[:, 3]])[order]))
+            phases=np.ascontiguousarray(np.concatenate([P.phase, halo_i[:, 3]])[order]),
+            wall_rho0=P.rho0[own_wall], wall_c2=P.c2[own_wall], wall_u=P.wall_u[own_wall])
 
     def _lists(self, xs: np.ndarray, kinds: np.ndarray, cells: np.ndarray,
                cell_start: np.ndarray, targets: np.ndarray, grid: CellGrid

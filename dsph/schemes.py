@@ -22,7 +22,7 @@ import numpy as np
 from dsph.neighbourhood import Neighbourhood
 from dsph.numerics import Numerics
 from dsph.particles import Particles
-from dsph.physics import eos, single_phase, surface_stress, transport_velocity, walls
+from dsph.physics import gather, single_phase, surface_stress, transport_velocity, walls
 
 _NOT_SUMMED = np.empty((0, 3))  # no S0 sums of (3.60): the momentum pass does not form them
 
@@ -67,19 +67,16 @@ class SinglePhase:
         xs, vs = nb.to_cell_order(x, u)
         halo.refresh_positions(xs, vs)
 
-        nds = np.zeros(nb.n_rows)
-        ps = np.zeros(nb.n_rows)
-        nd_f = self._number_density(nb.fluid_t, nb.fluid_starts, nb.nbr, xs, num.h, num.alpha)
-        nds[nb.fluid_t] = nd_f
-        p_f = np.empty(nb.fluid_t.size)
-        f = nb.own_fluid
-        eos.pressure_from_number_density(nd_f, P.m[f], P.rho0[f], P.c2[f], num.p0, p_f)
-        ps[nb.fluid_t] = p_f
+        nd_t = self._number_density(nb.fluid_t, nb.fluid_starts, nb.nbr, xs, num.h, num.alpha)
+        nds, ps = np.empty(nb.n_rows), np.empty(nb.n_rows)
+        gather.fluid_into_rows(nd_t, nb.fluid_t, nb.own_fluid, P.m, P.rho0, P.c2, num.p0,
+                               nb.wall_t, nb.halo_rows, nds, ps)
+        del nd_t
         halo.refresh(nds, ps)
 
-        w = nb.own_wall
         self._wall_ghosts(nb.wall_t, nb.wall_starts, nb.nbr, xs, ps, nds, vs, nb.ms,
-                          P.rho0[w], P.c2[w], P.wall_u[w], num.body, num.p0, num.h, num.alpha)
+                          nb.wall_rho0, nb.wall_c2, nb.wall_u, num.body, num.p0, num.h,
+                          num.alpha)
         halo.refresh(ps, nds, vs)
         return PairFields(x=xs, v=vs, number_density=nds, pressure=ps)
 
@@ -91,10 +88,11 @@ class SinglePhase:
         state = single_phase.pack_pair_state(pf.x, pf.v, pf.pressure, pf.number_density,
                                              nb.mus, nb.kinds)
         acc_t = self._fluid_accelerations(P, nb, pf, state)
-        acc = np.zeros((P.n, self.num.dim))
-        acc[nb.own_fluid] = acc_t
-        return Fields(acc=acc, pressure=pf.pressure[nb.own_pos],
-                      number_density=pf.number_density[nb.own_pos],
+        acc = np.empty((P.n, self.num.dim))
+        gather.fluid_to_owned(acc_t, nb.own_fluid, nb.own_wall, acc)
+        nd_own, p_own = np.empty(P.n), np.empty(P.n)
+        gather.rows_to_owned(pf.number_density, pf.pressure, nb.own_pos, nd_own, p_own)
+        return Fields(acc=acc, pressure=p_own, number_density=nd_own,
                       pairs=int(nb.nbr_start[nb.fluid_t.size]), pair_state=state)
 
     def _fluid_accelerations(self, P: Particles, nb: Neighbourhood, pf: PairFields,

@@ -58,11 +58,18 @@ def stable_time_step(
     return min(limits)
 
 
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def pressure(nd, m, rho0, c2, p0):
+    """(3.69) for one particle (inlined; callers compile it without fastmath, so every caller
+    rounds it alike)."""
+    return c2 * (m * nd - rho0) + p0
+
+
 @numba.njit(cache=True, error_model="numpy")
 def pressure_from_number_density(nd, m, rho0, c2, p0, out):
     """(3.69) for each particle."""
     for i in range(nd.size):
-        out[i] = c2[i] * (m[i] * nd[i] - rho0[i]) + p0
+        out[i] = pressure(nd[i], m[i], rho0[i], c2[i], p0)
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
