@@ -34,17 +34,38 @@ def sliding_plate_channel():
 
 
 def droplet():
-    _, sim = setup(MPI.COMM_SELF, load(ROOT / "runs/droplet.toml", ["droplet.resolution=8"]))
+    """Two phases of different density (m, rho0, c2 differ by phase; not by a factor 2, whose
+    pressures would agree to the bit whichever phase is taken), walls all round."""
+    _, sim = setup(MPI.COMM_SELF, load(ROOT / "runs/droplet.toml",
+                                       ["droplet.resolution=8", "non_wetting.density=700"]))
     return sim
+
+
+def advanced_and_shuffled(sim):
+    """Three steps on, then the owned particles' storage shuffled (walls among the fluid, no
+    order shared by storage, targets and cells) and the lists rebuilt."""
+    for _ in range(3):
+        sim.advance()
+    P = sim.particles
+    P.reorder(np.random.default_rng(7).permutation(P.n))
+    sim.rebuild_provisional(P.x)
+    return sim
+
+
+def stirred(sim):
+    """Positions of the fluid displaced by up to 0.02 dx (within the list skin), so that
+    number densities and pressures differ from particle to particle."""
+    P = sim.particles
+    x = P.x.copy()
+    fluid = P.kind != WALL
+    x[fluid] += 0.02 * sim.num.dx * np.random.default_rng(3).uniform(-1, 1, x[fluid].shape)
+    return x
 
 
 @pytest.fixture(params=["channel", "droplet"])
 def sim(request):
-    s = sliding_plate_channel() if request.param == "channel" else droplet()
-    for _ in range(3):
-        s.advance()
-    s.current_fields()  # lists valid at the current positions
-    return s
+    return advanced_and_shuffled(sliding_plate_channel() if request.param == "channel"
+                                 else droplet())
 
 
 def numpy_pair_fields(scheme, P, x, u, nb):
@@ -80,12 +101,10 @@ def numpy_evaluate(scheme, P, x, u, nb):
 
 
 def test_cell_rows_equal_the_numpy_construction():
-    sim = sliding_plate_channel()
-    sim.advance()
-    sim.current_fields()
+    sim = advanced_and_shuffled(sliding_plate_channel())
     P, nb = sim.particles, sim.neighbourhood
     assert nb.halo_rows.size > 0 and nb.wall_t.size > 0  # periodic images and walls
-    x = P.x + 1e-3 * sim.num.dx  # within the skin: any positions, not those of the build
+    x = stirred(sim)
     xs, vs = nb.to_cell_order(x, P.u)
     ref_x, ref_v = np.zeros_like(xs), np.zeros_like(vs)
     ref_x[nb.own_pos], ref_v[nb.own_pos] = x, P.u
@@ -101,17 +120,20 @@ def test_wall_material_is_gathered_in_target_order(sim):
 
 def test_pair_fields_equal_the_numpy_construction(sim):
     P, nb, scheme = sim.particles, sim.neighbourhood, sim.scheme
-    mine = scheme.pair_fields(P, P.x, P.u, nb)
-    ref = numpy_pair_fields(scheme, P, P.x, P.u, nb)
+    x = stirred(sim)
+    mine = scheme.pair_fields(P, x, P.u, nb)
+    ref = numpy_pair_fields(scheme, P, x, P.u, nb)
     for name in ("x", "v", "number_density", "pressure"):
         assert np.array_equal(getattr(mine, name), getattr(ref, name)), name
     assert np.all(mine.number_density > 0.0)
+    assert np.unique(mine.pressure[nb.fluid_t]).size > nb.fluid_t.size // 2
 
 
 def test_an_evaluation_equals_the_numpy_path_bit_for_bit(sim):
     P, nb, scheme = sim.particles, sim.neighbourhood, sim.scheme
-    fields = scheme.evaluate(P, P.x, P.u, nb)
-    acc, pressure, number_density, state = numpy_evaluate(scheme, P, P.x, P.u, nb)
+    x = stirred(sim)
+    fields = scheme.evaluate(P, x, P.u, nb)
+    acc, pressure, number_density, state = numpy_evaluate(scheme, P, x, P.u, nb)
     assert np.any(acc[P.kind != WALL] != 0.0)
     assert np.array_equal(fields.acc, acc)
     assert np.array_equal(fields.pressure, pressure)
