@@ -60,8 +60,8 @@ def stable_time_step(
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def pressure(nd, m, rho0, c2, p0):
-    """(3.69) for one particle (inlined; callers compile it without fastmath, so every caller
-    rounds it alike)."""
+    """(3.69) for one particle, inlined. Callers compile it without fastmath: a contracted
+    (fused multiply-add) form would round differently from pressure_from_number_density."""
     return c2 * (m * nd - rho0) + p0
 
 
