@@ -12,6 +12,7 @@ where a point-to-point exchange with the neighbouring ranks could replace the Al
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from mpi4py import MPI
 
@@ -72,22 +73,34 @@ class HaloTransfer:
     def _refresh(self, positions: np.ndarray | None, columns: tuple[np.ndarray, ...]) -> None:
         sp, rp = self.send_pos, self.recv_pos
         blocks = ([] if positions is None else [positions]) + list(columns)
+        if self.comm.Get_size() == 1:
+            # a rank's rows to itself (periodic images) are what it receives: copied in place
+            for k, c in enumerate(blocks):
+                if k == 0 and positions is not None:
+                    _copy_shifted_rows(c, sp, self.shift, rp)
+                elif c.ndim == 1:
+                    _copy_values(c, sp, rp)
+                else:
+                    _copy_rows(c, sp, rp)
+            return
         widths = [1 if c.ndim == 1 else c.shape[1] for c in blocks]
         send, recv = self._buffers(sum(widths))
         col = 0
         for k, (c, w) in enumerate(zip(blocks, widths, strict=True)):
-            rows = c[sp] if c.ndim > 1 else c[sp][:, None]
             if k == 0 and positions is not None:
-                rows = rows + self.shift
-            send[:, col:col + w] = rows
+                _pack_shifted_rows(c, sp, self.shift, send, col)
+            elif c.ndim == 1:
+                _pack_values(c, sp, send, col)
+            else:
+                _pack_rows(c, sp, send, col)
             col += w
-        if self.comm.Get_size() == 1:
-            recv = send  # a rank's rows to itself (periodic images) are what it receives
-        else:
-            self._alltoallv(send, recv)
+        self._alltoallv(send, recv)
         col = 0
         for c, w in zip(blocks, widths, strict=True):
-            c[rp] = recv[:, col] if c.ndim == 1 else recv[:, col:col + w]
+            if c.ndim == 1:
+                _unpack_values(c, rp, recv, col)
+            else:
+                _unpack_rows(c, rp, recv, col)
             col += w
 
     def _buffers(self, width: int) -> tuple[np.ndarray, np.ndarray]:
@@ -111,3 +124,59 @@ class HaloTransfer:
         counts_send, counts_recv = self._counts(width)
         mpitype = exchange.MPI_TYPES[send.dtype]
         self.comm.Alltoallv([send, counts_send, mpitype], [recv, counts_recv, mpitype])
+
+
+# Packing and unpacking of the planned rows (numba: a refresh of a small run was dominated by
+# the dozen numpy fancy-index operations per call).
+
+@numba.njit(cache=True)
+def _copy_rows(a, src, dst):
+    for r in range(src.size):
+        for c in range(a.shape[1]):
+            a[dst[r], c] = a[src[r], c]
+
+
+@numba.njit(cache=True)
+def _copy_shifted_rows(a, src, shift, dst):
+    for r in range(src.size):
+        for c in range(a.shape[1]):
+            a[dst[r], c] = a[src[r], c] + shift[r, c]
+
+
+@numba.njit(cache=True)
+def _copy_values(a, src, dst):
+    for r in range(src.size):
+        a[dst[r]] = a[src[r]]
+
+
+@numba.njit(cache=True)
+def _pack_rows(a, src, buf, col):
+    for r in range(src.size):
+        for c in range(a.shape[1]):
+            buf[r, col + c] = a[src[r], c]
+
+
+@numba.njit(cache=True)
+def _pack_shifted_rows(a, src, shift, buf, col):
+    for r in range(src.size):
+        for c in range(a.shape[1]):
+            buf[r, col + c] = a[src[r], c] + shift[r, c]
+
+
+@numba.njit(cache=True)
+def _pack_values(a, src, buf, col):
+    for r in range(src.size):
+        buf[r, col] = a[src[r]]
+
+
+@numba.njit(cache=True)
+def _unpack_rows(a, dst, buf, col):
+    for r in range(dst.size):
+        for c in range(a.shape[1]):
+            a[dst[r], c] = buf[r, col + c]
+
+
+@numba.njit(cache=True)
+def _unpack_values(a, dst, buf, col):
+    for r in range(dst.size):
+        a[dst[r]] = buf[r, col]
