@@ -3,6 +3,7 @@ set-up."""
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -67,6 +68,6 @@ class Numerics:
         particle that far out, so re-homing can wait and happen in batches."""
         return max(0.0, 0.9 * (self.halo_width - self.cutoff - self.list_skin))
 
-    @property
+    @functools.cached_property
     def alpha(self) -> float:
         return normalisation(self.kernel_id, self.dim)

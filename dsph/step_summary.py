@@ -53,17 +53,19 @@ class StepChecks:
         self.max_density_deviation = max_density_deviation
         # how far ahead drift_ahead looks: to the step's evaluation point, + 10 %
         self.ahead_dt = 1.1 * lookahead * num.dt
+        self._box_lo = np.asarray(domain.lo, dtype=np.float64)
+        self._box_hi = np.asarray(domain.hi, dtype=np.float64)
+        self._periodic = np.asarray(domain.periodic)
 
     def _scan(self, slabs: Slabs, x0: np.ndarray, x_mid: np.ndarray, x1: np.ndarray,
               u1: np.ndarray, nd: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        P, d = self.particles, self.domain
+        P = self.particles
         found = np.empty(5, dtype=np.int64)
         extent = np.empty(6)
         lo, hi = slabs.slab(self.rank)
         step_checks.scan_step(
             x0, x_mid, x1, u1, nd, p, P.m, P.rho0, P.kind == FLUID, P.x_ref,
-            self.ahead_dt, np.asarray(d.lo, dtype=np.float64),
-            np.asarray(d.hi, dtype=np.float64), np.asarray(d.periodic), slabs.axis, lo, hi,
+            self.ahead_dt, self._box_lo, self._box_hi, self._periodic, slabs.axis, lo, hi,
             found, extent)
         return found, extent
 
@@ -83,8 +85,9 @@ class StepChecks:
             drift_ahead=float(e[step_checks.DRIFT_AHEAD]),
             box_excess=float(e[step_checks.BOX_EXCESS]),
             slab_excess=float(e[step_checks.SLAB_EXCESS]), flags=glob[1 + extent.size:])
-        fields = {"position": x1, "velocity": u1,
-                  "density": self.particles.m * mid.number_density, "pressure": mid.pressure}
+        fields = {"position": x1, "velocity": u1, "pressure": mid.pressure}
+        if problem:  # what report() names; formed only then
+            fields["density"] = self.particles.m * mid.number_density
         return summary, Scan(found, extent, fields)
 
     def summarise_positions(self, slabs: Slabs) -> StepSummary:
