@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dsph.physics.kernels import normalisation
+from dsph.physics.kernels import LoopKey, normalisation
 
 LIST_SKIN = 0.2  # Verlet skin of the neighbour lists in units of h
 
@@ -40,6 +40,8 @@ class Numerics:
     n_phases: int = 2  # fluid phases and the solid (the last phase), surface_stress numbering
     tension: np.ndarray | None = None  # sigma between phases; None: no interfacial forces
     symmetric_colour_gradient: bool = True  # (3.60) as printed (with S0); False: difference
+    uniform_viscosity: bool = False  # every fluid of the run has one mu: mu_ij = mu_i always
+    walls: bool = True  # the run has wall particles (on some rank)
 
     @property
     def solid(self) -> int:
@@ -66,6 +68,12 @@ class Numerics:
         axis) before it is handed over (or wrapped): the halo still holds every neighbour of a
         particle that far out, so re-homing can wait and happen in batches."""
         return max(0.0, 0.9 * (self.halo_width - self.cutoff - self.list_skin))
+
+    @property
+    def loop_key(self) -> LoopKey:
+        """The specialisation of the pair loops for this run (physics/kernels.py)."""
+        return LoopKey(kernel_id=self.kernel_id, dim=self.dim,
+                       uniform_viscosity=self.uniform_viscosity, walls=self.walls)
 
     @property
     def alpha(self) -> float:

@@ -54,10 +54,10 @@ class SinglePhase:
 
     def __init__(self, num: Numerics) -> None:
         self.num = num
-        k = num.kernel_id
-        self._number_density = single_phase.number_density.for_kernel(k)
-        self._wall_ghosts = walls.extrapolate_wall_ghosts.for_kernel(k)
-        self._accelerations = single_phase.accelerations.for_kernel(k)
+        key = num.loop_key
+        self._number_density = single_phase.number_density.specialised(key)
+        self._wall_ghosts = walls.extrapolate_wall_ghosts.specialised(key)
+        self._accelerations = single_phase.accelerations.specialised(key)
 
     def pair_fields(self, P: Particles, x: np.ndarray, u: np.ndarray, nb: Neighbourhood
                     ) -> PairFields:
@@ -113,9 +113,9 @@ class InterfacialForces:
 
     def __init__(self, num: Numerics) -> None:
         self.num = num
-        k = num.kernel_id
-        self._colour_gradients = surface_stress.colour_gradients.for_kernel(k)
-        self._forces = surface_stress.interfacial_forces.for_kernel(k)
+        key = num.loop_key
+        self._colour_gradients = surface_stress.colour_gradients.specialised(key)
+        self._forces = surface_stress.interfacial_forces.specialised(key)
 
     def __call__(self, nb: Neighbourhood, xs: np.ndarray, nds: np.ndarray,
                  tension: np.ndarray, constant_gradient: np.ndarray | None = None
@@ -158,8 +158,8 @@ class TwoPhase(SinglePhase):
         self.tension = num.tension
         self.interfacial = InterfacialForces(num)
         if num.symmetric_colour_gradient:  # S0 of (3.60), summed by the momentum pass
-            self._momentum = single_phase.accelerations_and_constant_gradient.for_kernel(
-                num.kernel_id)
+            self._momentum = single_phase.accelerations_and_constant_gradient.specialised(
+                num.loop_key)
         else:
             self._momentum = None
 
@@ -202,7 +202,7 @@ class TransportVelocity:
     def __init__(self, num: Numerics) -> None:
         self.num = num
         self.scale = 0.5 * num.dt * num.transport_pressure  # (dt / 2) p_b
-        self._shift_velocity = transport_velocity.shift_velocity.for_kernel(num.kernel_id)
+        self._shift_velocity = transport_velocity.shift_velocity.specialised(num.loop_key)
 
     def correct_positions(self, x1: np.ndarray, P: Particles, nb: Neighbourhood,
                           fields: Fields) -> None:

@@ -165,12 +165,12 @@ def test_colour_gradients_from_the_momentum_pass_s0_equal_their_own_sum(kernel):
     state = pack_pair_state(lat.x, np.zeros_like(lat.x), np.zeros(n), nd, np.full(n, 1e-3),
                             np.zeros(n, dtype=np.int64))
     s0 = np.empty((lat.mid.size, 3))
-    accelerations_and_constant_gradient.for_kernel(lat.kernel_id)(
+    accelerations_and_constant_gradient.specialised(lat.loop_key)(
         lat.mid, start, nbr, state, np.ones(n), np.zeros(2), lat.h, lat.alpha,
         np.empty((lat.mid.size, 2)), s0)
     own, given = (np.zeros((lat.mid.size, 3, 2)) for _ in range(2))
     for s0_given, out in ((np.empty((0, 3)), own), (s0, given)):
-        ss.colour_gradients.for_kernel(lat.kernel_id)(lat.mid, start, nbr, lat.x, nd, phase,
+        ss.colour_gradients.specialised(lat.loop_key)(lat.mid, start, nbr, lat.x, nd, phase,
                                                       3, 2, lat.h, lat.alpha, True, s0_given,
                                                       out)
     assert np.abs(own[phase[lat.mid] == N_PHASE]).max() > 0  # n particles use S0

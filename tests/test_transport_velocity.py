@@ -11,7 +11,7 @@ from scipy.spatial import cKDTree
 
 from dsph.analysis.references import square_cylinders_k_over_d2
 from dsph.kinds import FLUID
-from dsph.physics.kernels import kernel_spec, normalisation
+from dsph.physics.kernels import LoopKey, kernel_spec, normalisation
 from dsph.physics.single_phase import number_density, pack_pair_state
 from dsph.physics.transport_velocity import shift_velocity
 from dsph.run import RunLimits, run
@@ -42,7 +42,8 @@ def lattice_shift(displace: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
     # the lattice's own number density for every particle, so that only the displacement
     # (and not the lattice's edge) breaks the symmetry
     nbr_start, nbr = lists(x)
-    density = number_density.for_kernel(spec.kernel_id)
+    key = LoopKey(kernel_id=spec.kernel_id, dim=2)
+    density = number_density.specialised(key)
     n_lattice = density(inner, nbr_start, nbr, x, h, alpha)[0]
     x[centre] += displace
     nbr_start, nbr = lists(x)
@@ -51,9 +52,8 @@ def lattice_shift(displace: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
     state = pack_pair_state(x, np.zeros_like(x), np.zeros(x.shape[0]), nd,
                             np.ones(x.shape[0]), np.full(x.shape[0], FLUID))
     out = np.empty((inner.size, 2))
-    shift_velocity.for_kernel(spec.kernel_id)(inner, nbr_start, nbr, state,
-                                              np.full(x.shape[0], MASS), 0.5 * DT * P_B, h,
-                                              alpha, out)
+    shift_velocity.specialised(key)(inner, nbr_start, nbr, state, np.full(x.shape[0], MASS),
+                                    0.5 * DT * P_B, h, alpha, out)
     return out, inner, centre
 
 

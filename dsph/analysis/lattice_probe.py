@@ -11,7 +11,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from dsph.physics import surface_stress as ss
-from dsph.physics.kernels import kernel_spec, normalisation
+from dsph.physics.kernels import LoopKey, kernel_spec, normalisation
 from dsph.physics.single_phase import number_density
 
 
@@ -23,6 +23,7 @@ class Lattice:
         self.h = spec.h_over_dx * dx
         self.cut = spec.support * self.h
         self.kernel_id = spec.kernel_id
+        self.loop_key = LoopKey(kernel_id=spec.kernel_id, dim=2)  # the general loops, in 2D
         self.alpha = normalisation(spec.kernel_id, 2)
         g = (np.arange(n) - (n - 1) / 2) * dx
         self.x = np.array([[a, b] for a in g for b in g])
@@ -31,7 +32,7 @@ class Lattice:
         self.inner = np.flatnonzero(np.all(np.abs(self.x) < half - 2 * self.cut, axis=1))
         self.tree = cKDTree(self.x)
         start, nbr = self.lists(self.inner)
-        n0 = number_density.for_kernel(self.kernel_id)(self.inner, start, nbr, self.x,
+        n0 = number_density.specialised(self.loop_key)(self.inner, start, nbr, self.x,
                                                        self.h, self.alpha)[0]
         self.nd = np.full(len(self.x), n0)
 
@@ -49,7 +50,7 @@ class Lattice:
         n_phases = sigma.shape[0]
         start, nbr = self.lists(self.mid)
         grad = np.zeros((self.mid.size, n_phases, 2))
-        ss.colour_gradients.for_kernel(self.kernel_id)(
+        ss.colour_gradients.specialised(self.loop_key)(
             self.mid, start, nbr, self.x, self.nd, phase, n_phases, n_phases - 1, self.h,
             self.alpha, with_s0, np.empty((0, 3)), grad)
         stress = np.zeros((len(self.x), 3))
@@ -58,6 +59,6 @@ class Lattice:
         stress[self.mid] = packed
         start, nbr = self.lists(self.inner)
         force = np.zeros((self.inner.size, 2))
-        ss.interfacial_forces.for_kernel(self.kernel_id)(
+        ss.interfacial_forces.specialised(self.loop_key)(
             self.inner, start, nbr, self.x, self.nd, stress, self.h, self.alpha, force)
         return grad, force

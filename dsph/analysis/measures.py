@@ -19,7 +19,7 @@ def wall_forces(sim: Simulation) -> tuple[np.ndarray, np.ndarray]:
     fields = sim.current_fields()
     nb, num = sim.neighbourhood, sim.num
     pressure, viscous = np.zeros(num.dim), np.zeros(num.dim)
-    single_phase.wall_forces.for_kernel(num.kernel_id)(
+    single_phase.wall_forces.specialised(num.loop_key)(
         nb.fluid_t, nb.fluid_starts, nb.nbr, fields.pair_state, num.h, num.alpha, pressure,
         viscous)
     return pressure, viscous
@@ -41,7 +41,7 @@ def phase_sums(sim: Simulation, tension_wn: float) -> dict[str, np.ndarray]:
     state = single_phase.pack_pair_state(pf.x, pf.v, pf.pressure, pf.number_density, nb.mus,
                                          nb.kinds)
     viscous = np.zeros((num.n_phases, num.n_phases, num.dim))
-    single_phase.viscous_by_phase.for_kernel(num.kernel_id)(
+    single_phase.viscous_by_phase.specialised(num.loop_key)(
         nb.fluid_t, nb.fluid_starts, nb.nbr, state, nb.phases, num.h, num.alpha, viscous)
     interfacial = np.empty(nf, dtype=np.bool_)
     surface_stress.within_reach_of_other_fluid(

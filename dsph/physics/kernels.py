@@ -11,9 +11,10 @@ W(r, h) = alpha_n / h^n * W~(q) and dW/dr = alpha_n / h^(n+1) * dW~/dq with q = 
   (The 1D Wendland C4 is a different polynomial; only 2D and 3D are provided.)
 
 Kernels are selected by a small integer. Pair loops are compiled once per kernel with that
-integer a compile-time constant (`per_kernel`), so each kernel gets its own loop: with a
-run-time id, LLVM turned the kernel switch into a select and evaluated both polynomials (and
-the quintic's division) for every pair.
+integer a compile-time constant (`per_kernel`, `specialised_on`), so each kernel gets its own
+loop: with a run-time id, LLVM turned the kernel switch into a select and evaluated both
+polynomials (and the quintic's division) for every pair. The same closure mechanism fixes the
+dimension and the run's viscosity and wall flags where a loop gains from them (`LoopKey`).
 """
 
 from __future__ import annotations
@@ -61,28 +62,60 @@ def kernel_spec(name: str) -> KernelSpec:
         ) from None
 
 
-class PerKernel:
-    """A pair loop compiled once per kernel: `for_kernel(kernel_id)` returns the jitted loop
-    that `make(kernel_id)` builds, the id a closure constant and so a compile-time constant
-    inside it (numba caches each, keyed by the closure's values). The one way the pair loops
-    of `physics/` are specialised to a kernel."""
+@dataclass(frozen=True)
+class LoopKey:
+    """What a pair loop may be specialised to at compile time: the kernel, the dimension,
+    whether every fluid of the run has one viscosity (then mu_ij = mu_i for every pair, no
+    harmonic mean (3.59)), and whether the run has wall particles at all. The general loop
+    (two viscosities, walls) is right for every run; the others drop work a run cannot need."""
 
-    def __init__(self, make: Callable[[int], Callable]) -> None:
+    kernel_id: int
+    dim: int
+    uniform_viscosity: bool = False
+    walls: bool = True
+
+    def __post_init__(self) -> None:
+        if self.kernel_id not in (QUINTIC, WENDLAND_C4):
+            raise ValueError(f"unknown kernel id {self.kernel_id}")
+        if self.dim not in (2, 3):
+            raise ValueError(f"pair loops are compiled for 2 or 3 dimensions, not {self.dim}")
+
+
+FLAGS = ("dim", "uniform_viscosity", "walls")
+
+
+class Specialised:
+    """A pair loop compiled once per specialisation: `specialised(key)` returns the jitted
+    loop that `make(kernel_id, **flags)` builds, where flags are the LoopKey fields this loop
+    declared (`specialised_on`); they are closure constants and so compile-time constants
+    inside it (numba caches each variant, keyed by the closure's values). Keys that differ
+    only in flags the loop does not use share one compiled loop. The one way the pair loops
+    of `physics/` are specialised."""
+
+    def __init__(self, make: Callable[..., Callable], flags: tuple[str, ...]) -> None:
+        unknown = set(flags) - set(FLAGS)
+        if unknown:
+            raise ValueError(f"unknown loop flags {sorted(unknown)}; choose from {FLAGS}")
         self._make = make
-        self._loops: dict[int, Callable] = {}
+        self._flags = flags
+        self._loops: dict[tuple, Callable] = {}
         self.__doc__ = make.__doc__
 
-    def for_kernel(self, kernel_id: int) -> Callable:
-        if kernel_id not in self._loops:
-            if kernel_id not in (QUINTIC, WENDLAND_C4):
-                raise ValueError(f"unknown kernel id {kernel_id}")
-            self._loops[kernel_id] = self._make(kernel_id)
-        return self._loops[kernel_id]
+    def specialised(self, key: LoopKey) -> Callable:
+        flags = {name: getattr(key, name) for name in self._flags}
+        used = (key.kernel_id, *flags.values())
+        if used not in self._loops:
+            self._loops[used] = self._make(key.kernel_id, **flags)
+        return self._loops[used]
 
 
-def per_kernel(make: Callable[[int], Callable]) -> PerKernel:
-    """Decorator of a factory `make(kernel_id) -> jitted loop`; see PerKernel."""
-    return PerKernel(make)
+def specialised_on(*flags: str) -> Callable[[Callable[..., Callable]], Specialised]:
+    """Decorator of a factory `make(kernel_id, **flags) -> jitted loop`, flags among FLAGS;
+    see Specialised."""
+    return lambda make: Specialised(make, flags)
+
+
+per_kernel = specialised_on()  # a loop specialised to the kernel alone
 
 
 def normalisation(kernel_id: int, dim: int) -> float:

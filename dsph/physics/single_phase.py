@@ -20,7 +20,14 @@ import numba
 import numpy as np
 
 from dsph.kinds import FLUID
-from dsph.physics.kernels import FASTMATH, per_kernel, shape, shape_derivative_over_q
+from dsph.physics.kernels import (
+    FASTMATH,
+    FLAGS,
+    per_kernel,
+    shape,
+    shape_derivative_over_q,
+    specialised_on,
+)
 
 # Columns of the packed pair state (after the dim position and dim velocity columns).
 P_OVER_N2 = 0
@@ -48,25 +55,32 @@ def pack_pair_state(x, v, p, nd, mu, kind):
     return s
 
 
-def _momentum(kernel_id, with_s0):
+def _momentum(kernel_id, with_s0, dim, uniform_viscosity, walls):
     """du/dt of the fluid `targets` (cell-sorted rows of the packed `state`) into out[t, :].
 
     With with_s0 = 1 it also leaves s0[t, :] = Σ_j (1/n_i^2 + 1/n_j^2) dW_ij/dr_ij e_ij, the
     viscous pair weight times e_ij: the S0 sum of the colour gradient (3.60) at particles with
-    C_i = 1, which would otherwise cost a second pass over all their neighbours. with_s0 is a
-    compile-time constant (a closure value, like the kernel id), so single-phase runs compile
-    the loop without it.
+    C_i = 1, which would otherwise cost a second pass over all their neighbours. with_s0, the
+    dimension and the viscosity and wall flags are compile-time constants (closure values,
+    like the kernel id): single-phase runs compile the loop without S0, 2D runs without the
+    third component, and runs whose fluids share one viscosity without the per-pair choice of
+    mu_ij (it is mu_i for every pair then, walls included, as the general branch gives). The
+    wall flag only matters for the harmonic mean, so uniform-viscosity runs with and without
+    walls share one loop.
 
     Scalar accumulators (the third component switched off in 2D) keep the inner loop in
     registers."""
+    walls = walls and not uniform_viscosity
+    three = dim == 3
+    c_pn2 = 2 * dim + P_OVER_N2
+    c_in2 = 2 * dim + INV_N2
+    c_mu = 2 * dim + VISCOSITY
+    c_wall = 2 * dim + IS_WALL
+
     @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
     def _momentum(targets, nbr_start, nbr, state, m, body, h, alpha, out, s0):
-        dim = body.size
-        three = dim == 3
-        c_pn2 = 2 * dim + P_OVER_N2
-        c_in2 = 2 * dim + INV_N2
-        c_mu = 2 * dim + VISCOSITY
-        c_wall = 2 * dim + IS_WALL
+        if body.size != dim:
+            raise ValueError("the body force has not the dimension the loop was compiled for")
         inv_h = 1.0 / h
         # dW/dr / r = alpha / h^(d+2) * (dW~/dq) / q
         norm = alpha / h ** (dim + 2)
@@ -92,11 +106,20 @@ def _momentum(kernel_id, with_s0):
                 # would give NaN, which the time loop reports
                 r = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
                 dwr = norm * shape_derivative_over_q(r * inv_h, kernel_id)
-                mu_j = state[j, c_mu]
-                if state[j, c_wall] != 0.0 or mu_j == mu_i:
+                if uniform_viscosity:
                     mu_ij = mu_i
+                elif walls:
+                    mu_j = state[j, c_mu]
+                    if state[j, c_wall] != 0.0 or mu_j == mu_i:
+                        mu_ij = mu_i
+                    else:
+                        mu_ij = 2.0 * mu_i * mu_j / (mu_i + mu_j)
                 else:
-                    mu_ij = 2.0 * mu_i * mu_j / (mu_i + mu_j)
+                    mu_j = state[j, c_mu]
+                    if mu_j == mu_i:
+                        mu_ij = mu_i
+                    else:
+                        mu_ij = 2.0 * mu_i * mu_j / (mu_i + mu_j)
                 fp = (pi_term + state[j, c_pn2]) * dwr
                 w0 = (inv_ni2 + state[j, c_in2]) * dwr
                 fv = w0 * mu_ij
@@ -191,14 +214,17 @@ def viscous_by_phase(kernel_id):
     return viscous_by_phase
 
 
-@per_kernel
-def number_density(kernel_id):
+@specialised_on("dim")
+def number_density(kernel_id, dim):
     """(3.40) for the fluid `targets`; neighbours beyond the support add exactly zero."""
+    three = dim == 3
+
     @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
     def number_density(targets, nbr_start, nbr, x, h, alpha):
-        three = x.shape[1] == 3
+        if x.shape[1] != dim:
+            raise ValueError("positions have not the dimension the loop was compiled for")
         inv_h = 1.0 / h
-        norm = alpha / h ** x.shape[1]
+        norm = alpha / h**dim
         w0 = shape(0.0, kernel_id)
         nd = np.empty(targets.size)
         for t in range(targets.size):
@@ -217,15 +243,15 @@ def number_density(kernel_id):
     return number_density
 
 
-@per_kernel
-def accelerations(kernel_id):
+@specialised_on(*FLAGS)
+def accelerations(kernel_id, dim, uniform_viscosity, walls):
     """du/dt of the fluid `targets` into out[t, :] (3.45, 3.55, 3.59); the last argument, an
     empty (0, 3) array, is not touched; see _momentum."""
-    return _momentum(kernel_id, 0)
+    return _momentum(kernel_id, 0, dim, uniform_viscosity, walls)
 
 
-@per_kernel
-def accelerations_and_constant_gradient(kernel_id):
+@specialised_on(*FLAGS)
+def accelerations_and_constant_gradient(kernel_id, dim, uniform_viscosity, walls):
     """accelerations, and s0[t, :] = Σ_j (1/n_i^2 + 1/n_j^2) dW_ij/dr_ij e_ij for the colour
     gradients (3.60) of two-phase runs; see _momentum."""
-    return _momentum(kernel_id, 1)
+    return _momentum(kernel_id, 1, dim, uniform_viscosity, walls)

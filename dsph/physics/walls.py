@@ -17,18 +17,20 @@ import math
 import numba
 
 from dsph.physics.eos import number_density_from_pressure
-from dsph.physics.kernels import FASTMATH, per_kernel, shape
+from dsph.physics.kernels import FASTMATH, shape, specialised_on
 
 
-@per_kernel
-def extrapolate_wall_ghosts(kernel_id):
+@specialised_on("dim")
+def extrapolate_wall_ghosts(kernel_id, dim):
     """(3.48) and (3.54) for the wall `targets`: write p*, n* and u* into p, nd and v
     (cell-sorted arrays). rho0, c2 and wall_u are per target (row t belongs to targets[t])."""
+    three = dim == 3
+
     @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
     def extrapolate_wall_ghosts(targets, nbr_start, nbr, x, p, nd, v, m, rho0, c2, wall_u,
                                 body, p0, h, alpha):
-        dim = x.shape[1]
-        three = dim == 3
+        if x.shape[1] != dim:
+            raise ValueError("positions have not the dimension the loop was compiled for")
         inv_h = 1.0 / h
         norm = alpha / h**dim
         for t in range(targets.size):

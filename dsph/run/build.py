@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -87,6 +87,17 @@ def tension_matrix(cfg: Config) -> np.ndarray | None:
                                              (1, 2): t["ns"]})
 
 
+def uniform_viscosity(cfg: Config) -> bool:
+    """Whether every fluid of the case has the same viscosity (then mu_ij = mu_i, 3.59). Wall
+    ghosts take the first fluid's, which the pair loops never mix in (mu_ij = mu_i there)."""
+    return len({mu for _, mu in fluid_phases(cfg)}) == 1
+
+
+def has_walls(comm: MPI.Comm, P: Particles) -> bool:
+    """Whether any rank holds wall particles (collective: the same answer on every rank)."""
+    return comm.allreduce(int(np.any(P.kind != FLUID)), op=MPI.MAX) == 1
+
+
 def numerics(cfg: Config, derived: dict[str, float], domain: Domain) -> Numerics:
     spec = kernel_spec(cfg["sph"]["kernel"])
     num = Numerics(
@@ -95,7 +106,8 @@ def numerics(cfg: Config, derived: dict[str, float], domain: Domain) -> Numerics
         p0=derived["p0"], dt=derived["dt"], skin=cfg["parallel"]["skin"],
         transport_pressure=derived["p_b"], n_phases=len(fluid_phases(cfg)) + 1,
         tension=tension_matrix(cfg),
-        symmetric_colour_gradient=cfg["tension"]["colour_gradient"] == "symmetric")
+        symmetric_colour_gradient=cfg["tension"]["colour_gradient"] == "symmetric",
+        uniform_viscosity=uniform_viscosity(cfg))
     if num.rehome_margin < 0.5 * num.list_skin:
         least = num.list_skin * (1 + 0.5 / 0.9) / num.cutoff
         raise ConfigError(f"{cfg.source}: [parallel] skin: {num.skin:g} leaves the halo no "
@@ -134,6 +146,7 @@ def setup(comm: MPI.Comm, cfg: Config, restart: Checkpoint | None = None,
         P = build_particles(comm, cfg, case, slabs, num, derived)
     if initial is not None:
         initial.apply(P, phase_properties(cfg, derived)[2])
+    num = replace(num, walls=has_walls(comm, P))
     rebalancing = Rebalancing(enabled=cfg["parallel"]["rebalance"],
                               threshold=cfg["parallel"]["imbalance_threshold"])
     sim = Simulation(comm, P, domain, slabs, num, rebalancing,
