@@ -77,19 +77,18 @@ def key(dim: int, uniform: bool = False, walls: bool = True) -> LoopKey:
     return LoopKey(kernel_id=KERNEL.kernel_id, dim=dim, uniform_viscosity=uniform, walls=walls)
 
 
-@pytest.mark.parametrize("with_s0", [False, True])
-def test_uniform_viscosity_loop_is_the_general_one_bit_for_bit_on_one_viscosity(with_s0):
-    one = configuration(2, walls=True, viscosities=(1e-3,))
-    general = momentum(key(2), one, with_s0)
+@pytest.mark.parametrize(("dim", "with_s0"), [(2, False), (2, True), (3, False)])
+def test_uniform_viscosity_loop_is_the_general_one_bit_for_bit_on_one_viscosity(dim, with_s0):
+    one = configuration(dim, walls=True, viscosities=(1e-3,))
+    general = momentum(key(dim), one, with_s0)
     for walls in (True, False):  # the wall flag does not matter with one viscosity
-        assert np.array_equal(momentum(key(2, uniform=True, walls=walls), one, with_s0)[0],
-                              general[0])
-    if with_s0:
-        assert np.array_equal(momentum(key(2, uniform=True), one, True)[1], general[1])
+        got = momentum(key(dim, uniform=True, walls=walls), one, with_s0)
+        assert np.array_equal(got[0], general[0])
+        assert np.array_equal(got[1], general[1])
     # and the data do exercise the harmonic mean: with two viscosities the variants part
-    two = configuration(2, walls=True, viscosities=(1e-3, 4e-3))
-    assert not np.allclose(momentum(key(2, uniform=True), two)[0], momentum(key(2), two)[0],
-                           rtol=1e-6, atol=0)
+    two = configuration(dim, walls=True, viscosities=(1e-3, 4e-3))
+    assert not np.allclose(momentum(key(dim, uniform=True), two)[0],
+                           momentum(key(dim), two)[0], rtol=1e-6, atol=0)
 
 
 def test_loop_without_walls_is_the_general_one_bit_for_bit_on_a_run_without_walls():
