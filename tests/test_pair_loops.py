@@ -25,6 +25,7 @@ from dsph.physics.single_phase import (
     number_density,
     pack_pair_state,
 )
+from dsph.physics.walls import extrapolate_wall_ghosts
 from dsph.run import setup
 from dsph.run.build import uniform_viscosity
 
@@ -133,14 +134,14 @@ def test_loops_of_each_dimension_match_the_direct_sums(dim):
 def test_a_loop_refuses_data_of_another_dimension():
     c = configuration(3, walls=False, viscosities=(1e-3,))
     with pytest.raises(ValueError, match="dimension"):
-        number_density.specialised(key(2))(c["targets"], c["start"], c["nbr"], c["x"], H,
-                                           alpha(2))
+        momentum(key(2), c)
 
 
 def test_keys_differing_only_in_flags_a_loop_does_not_use_share_its_compiled_variant():
-    assert (number_density.specialised(key(2, uniform=True, walls=False))
-            is number_density.specialised(key(2)))
-    assert number_density.specialised(key(3)) is not number_density.specialised(key(2))
+    ghosts = extrapolate_wall_ghosts  # specialised to the dimension alone
+    assert ghosts.specialised(key(2, uniform=True, walls=False)) is ghosts.specialised(key(2))
+    assert ghosts.specialised(key(3)) is not ghosts.specialised(key(2))
+    assert number_density.specialised(key(3)) is number_density.specialised(key(2))
     with pytest.raises(ValueError, match="2 or 3 dimensions"):
         key(1)
 

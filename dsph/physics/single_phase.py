@@ -214,17 +214,16 @@ def viscous_by_phase(kernel_id):
     return viscous_by_phase
 
 
-@specialised_on("dim")
-def number_density(kernel_id, dim):
-    """(3.40) for the fluid `targets`; neighbours beyond the support add exactly zero."""
-    three = dim == 3
-
+@per_kernel
+def number_density(kernel_id):
+    """(3.40) for the fluid `targets`; neighbours beyond the support add exactly zero. The
+    dimension stays a run-time value: compiled per dimension, LLVM vectorises the 3D loop
+    and it runs a quarter slower."""
     @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
     def number_density(targets, nbr_start, nbr, x, h, alpha):
-        if x.shape[1] != dim:
-            raise ValueError("positions have not the dimension the loop was compiled for")
+        three = x.shape[1] == 3
         inv_h = 1.0 / h
-        norm = alpha / h**dim
+        norm = alpha / h ** x.shape[1]
         w0 = shape(0.0, kernel_id)
         nd = np.empty(targets.size)
         for t in range(targets.size):
