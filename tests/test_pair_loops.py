@@ -27,7 +27,6 @@ from dsph.physics.single_phase import (
 )
 from dsph.physics.walls import extrapolate_wall_ghosts
 from dsph.run import setup
-from dsph.run.build import uniform_viscosity
 
 KERNEL = kernel_spec("wendland_c4")
 H = KERNEL.h_over_dx  # dx = 1
@@ -168,10 +167,10 @@ def _case(builder: str, **tables) -> dict:
 
 
 def test_viscosity_and_wall_flags_follow_the_case():
-    droplet = resolve(_case("droplet"), source="t")
-    assert uniform_viscosity(droplet)
+    _, sim = setup(MPI.COMM_SELF, resolve(_case("droplet"), source="t"))
+    assert sim.num.loop_key == LoopKey(KERNEL.kernel_id, 2, uniform_viscosity=True,
+                                       walls=True)
     unequal = resolve(_case("droplet", non_wetting={"viscosity": 2e-3}), source="t")
-    assert not uniform_viscosity(unequal)
     _, sim = setup(MPI.COMM_SELF, unequal)
     assert sim.num.loop_key == LoopKey(KERNEL.kernel_id, 2, uniform_viscosity=False,
                                        walls=True)

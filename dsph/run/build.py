@@ -87,15 +87,18 @@ def tension_matrix(cfg: Config) -> np.ndarray | None:
                                              (1, 2): t["ns"]})
 
 
-def uniform_viscosity(cfg: Config) -> bool:
-    """Whether every fluid of the case has the same viscosity (then mu_ij = mu_i, 3.59). Wall
-    ghosts take the first fluid's, which the pair loops never mix in (mu_ij = mu_i there)."""
-    return len({mu for _, mu in fluid_phases(cfg)}) == 1
-
-
-def has_walls(comm: MPI.Comm, P: Particles) -> bool:
-    """Whether any rank holds wall particles (collective: the same answer on every rank)."""
-    return comm.allreduce(int(np.any(P.kind != FLUID)), op=MPI.MAX) == 1
+def loop_flags(comm: MPI.Comm, P: Particles) -> dict[str, bool]:
+    """The pair-loop flags of Numerics from the particles of all ranks (collective: the same
+    answer on every rank): uniform_viscosity when every fluid particle has the same mu (then
+    mu_ij = mu_i, 3.59; wall ghosts never enter the mean), walls when any rank holds a wall
+    particle. Taken from the particles, not the case, so that a run from a checkpoint gets
+    the flags of the data its loops read."""
+    fluid = P.kind == FLUID
+    mu = P.mu[fluid]
+    low = comm.allreduce(float(mu.min()) if mu.size else math.inf, op=MPI.MIN)
+    high = comm.allreduce(float(mu.max()) if mu.size else -math.inf, op=MPI.MAX)
+    walls = comm.allreduce(int(not fluid.all()), op=MPI.MAX) == 1
+    return {"uniform_viscosity": low == high, "walls": walls}
 
 
 def numerics(cfg: Config, derived: dict[str, float], domain: Domain) -> Numerics:
@@ -106,8 +109,7 @@ def numerics(cfg: Config, derived: dict[str, float], domain: Domain) -> Numerics
         p0=derived["p0"], dt=derived["dt"], skin=cfg["parallel"]["skin"],
         transport_pressure=derived["p_b"], n_phases=len(fluid_phases(cfg)) + 1,
         tension=tension_matrix(cfg),
-        symmetric_colour_gradient=cfg["tension"]["colour_gradient"] == "symmetric",
-        uniform_viscosity=uniform_viscosity(cfg))
+        symmetric_colour_gradient=cfg["tension"]["colour_gradient"] == "symmetric")
     if num.rehome_margin < 0.5 * num.list_skin:
         least = num.list_skin * (1 + 0.5 / 0.9) / num.cutoff
         raise ConfigError(f"{cfg.source}: [parallel] skin: {num.skin:g} leaves the halo no "
@@ -146,7 +148,7 @@ def setup(comm: MPI.Comm, cfg: Config, restart: Checkpoint | None = None,
         P = build_particles(comm, cfg, case, slabs, num, derived)
     if initial is not None:
         initial.apply(P, phase_properties(cfg, derived)[2])
-    num = replace(num, walls=has_walls(comm, P))
+    num = replace(num, **loop_flags(comm, P))
     rebalancing = Rebalancing(enabled=cfg["parallel"]["rebalance"],
                               threshold=cfg["parallel"]["imbalance_threshold"])
     sim = Simulation(comm, P, domain, slabs, num, rebalancing,
