@@ -4,6 +4,8 @@ global diagnostics every run writes. Each is a collective call (every rank calls
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from dsph.kinds import FLUID
@@ -19,7 +21,7 @@ def wall_forces(sim: Simulation) -> tuple[np.ndarray, np.ndarray]:
     fields = sim.current_fields()
     nb, num = sim.neighbourhood, sim.num
     pressure, viscous = np.zeros(num.dim), np.zeros(num.dim)
-    single_phase.wall_forces.for_kernel(num.kernel_id)(
+    single_phase.wall_forces.specialised(num.loop_key)(
         nb.fluid_t, nb.fluid_starts, nb.nbr, fields.pair_state, num.h, num.alpha, pressure,
         viscous)
     return pressure, viscous
@@ -41,7 +43,7 @@ def phase_sums(sim: Simulation, tension_wn: float) -> dict[str, np.ndarray]:
     state = single_phase.pack_pair_state(pf.x, pf.v, pf.pressure, pf.number_density, nb.mus,
                                          nb.kinds)
     viscous = np.zeros((num.n_phases, num.n_phases, num.dim))
-    single_phase.viscous_by_phase.for_kernel(num.kernel_id)(
+    single_phase.viscous_by_phase.specialised(num.loop_key)(
         nb.fluid_t, nb.fluid_starts, nb.nbr, state, nb.phases, num.h, num.alpha, viscous)
     interfacial = np.empty(nf, dtype=np.bool_)
     surface_stress.within_reach_of_other_fluid(
@@ -60,7 +62,9 @@ def diagnostics(sim: Simulation) -> dict[str, float]:
     f = sim.state_fields()
     fluid = P.kind == FLUID
     u = P.u[fluid]
-    ke = 0.5 * float(np.sum(P.m[fluid] * np.sum(u * u, axis=1)))
+    # exactly rounded, so the row does not depend on the storage order (which a restart
+    # changes)
+    ke = 0.5 * math.fsum(P.m[fluid] * np.sum(u * u, axis=1))
     speed = float(np.sqrt(np.max(np.sum(u * u, axis=1), initial=0.0)))
     derr = eos.density_error(f.number_density[fluid], P.m[fluid], P.rho0[fluid])
     speed, derr = reductions.max_over_ranks(sim.comm, np.array([speed, derr]))

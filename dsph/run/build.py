@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -90,6 +90,20 @@ def tension_matrix(cfg: Config) -> np.ndarray | None:
                                              (1, 2): t["ns"]})
 
 
+def loop_flags(comm: MPI.Comm, P: Particles) -> dict[str, bool]:
+    """The pair-loop flags of Numerics from the particles of all ranks (collective: the same
+    answer on every rank): uniform_viscosity when every fluid particle has the same mu (then
+    mu_ij = mu_i, 3.59; wall ghosts never enter the mean), walls when any rank holds a wall
+    particle. Taken from the particles, not the case, so that a run from a checkpoint gets
+    the flags of the data its loops read."""
+    fluid = P.kind == FLUID
+    mu = P.mu[fluid]
+    low = comm.allreduce(float(mu.min()) if mu.size else math.inf, op=MPI.MIN)
+    high = comm.allreduce(float(mu.max()) if mu.size else -math.inf, op=MPI.MAX)
+    walls = comm.allreduce(int(not fluid.all()), op=MPI.MAX) == 1
+    return {"uniform_viscosity": low == high, "walls": walls}
+
+
 def numerics(cfg: Config, derived: dict[str, float], domain: Domain) -> Numerics:
     spec = kernel_spec(cfg["sph"]["kernel"])
     num = Numerics(
@@ -137,6 +151,7 @@ def setup(comm: MPI.Comm, cfg: Config, restart: Checkpoint | None = None,
         P = build_particles(comm, cfg, case, slabs, num, derived)
     if initial is not None:
         initial.apply(P, phase_properties(cfg, derived)[2])
+    num = replace(num, **loop_flags(comm, P))
     rebalancing = Rebalancing(enabled=cfg["parallel"]["rebalance"],
                               threshold=cfg["parallel"]["imbalance_threshold"])
     sim = Simulation(comm, P, domain, slabs, num, rebalancing,
