@@ -3,8 +3,8 @@
 - `SinglePhase`: number density (3.40) and pressure (3.69) of the owned fluid, halo refresh,
   wall ghosts (3.48, 3.54), halo refresh, pair forces (3.55, 3.59) and the body force;
 - `TwoPhase`: the same, plus the interfacial forces of the continuum-surface-stress model
-  (3.60)-(3.63) (`InterfacialForces`), with the S0 sums of (3.60) taken from the momentum pass
-  when the colour gradient is the symmetric form as printed;
+  (3.60)-(3.63) (`InterfacialForces`), the colour gradients (3.60) of the fluid summed in its
+  momentum pass (physics/two_phase_momentum.py), those of the walls in a pass of their own;
 - `TransportVelocity`: the transport-velocity correction of the particle motion (Adami et al.
   2013), a component of the integrator chosen when `transport_pressure` > 0; `NoCorrection`
   otherwise.
@@ -23,8 +23,9 @@ from dsph.neighbourhood import Neighbourhood
 from dsph.numerics import Numerics
 from dsph.particles import Particles
 from dsph.physics import eos, single_phase, surface_stress, transport_velocity, walls
+from dsph.physics.two_phase_momentum import with_difference_gradient, with_symmetric_gradient
 
-_NOT_SUMMED = np.empty((0, 3))  # no S0 sums of (3.60): the momentum pass does not form them
+_NOT_SUMMED = np.empty((0, 3))  # no S0 sums of (3.60) given: the pass forms those it needs
 
 
 @dataclass
@@ -118,38 +119,51 @@ class InterfacialForces:
         self._forces = surface_stress.interfacial_forces.for_kernel(k)
 
     def __call__(self, nb: Neighbourhood, xs: np.ndarray, nds: np.ndarray,
-                 tension: np.ndarray, constant_gradient: np.ndarray | None = None
-                 ) -> tuple[np.ndarray, np.ndarray]:
+                 tension: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(force on the owned fluid in the order of nb.fluid_t, colour gradients of nb's
-        targets). The stress tensors of fluid and wall particles are computed by their owners
-        and refreshed in the halo. constant_gradient: the owned fluid's S0 sums of (3.60) if
-        the momentum pass has formed them."""
+        targets, fluid then walls), the gradients from the colour pass over all targets: the
+        measurements' path; the time step's takes the fluid's from its momentum pass."""
         num = self.num
-        d = num.dim
-        nf = nb.fluid_t.size
         targets = nb.targets
-        grad = np.empty((targets.size, num.n_phases, d))
+        grad = np.empty((targets.size, num.n_phases, num.dim))
         self._colour_gradients(targets, nb.nbr_start, nb.nbr, xs, nds, nb.phases,
                                num.n_phases, num.solid, num.h, num.alpha,
-                               num.symmetric_colour_gradient,
-                               _NOT_SUMMED if constant_gradient is None else constant_gradient,
-                               grad)
-        packed = np.empty((targets.size, surface_stress.stress_components(d)))
-        surface_stress.interfacial_stress(grad, nb.phases[targets], tension, packed)
-        stress = np.zeros((xs.shape[0], packed.shape[1]))
-        stress[targets] = packed
+                               num.symmetric_colour_gradient, _NOT_SUMMED, grad)
+        nf = nb.fluid_t.size
+        return self.from_gradients(nb, xs, nds, tension, grad[:nf], grad[nf:]), grad
+
+    def wall_gradients(self, nb: Neighbourhood, xs: np.ndarray, nds: np.ndarray
+                       ) -> np.ndarray:
+        """Colour gradients (3.60) of the owned walls, in the order of nb.wall_t."""
+        num = self.num
+        grad = np.empty((nb.wall_t.size, num.n_phases, num.dim))
+        self._colour_gradients(nb.wall_t, nb.wall_starts, nb.nbr, xs, nds, nb.phases,
+                               num.n_phases, num.solid, num.h, num.alpha,
+                               num.symmetric_colour_gradient, _NOT_SUMMED, grad)
+        return grad
+
+    def from_gradients(self, nb: Neighbourhood, xs: np.ndarray, nds: np.ndarray,
+                       tension: np.ndarray, fluid_grad: np.ndarray, wall_grad: np.ndarray
+                       ) -> np.ndarray:
+        """Force on the owned fluid (order of nb.fluid_t) from the colour gradients of the
+        owned fluid and walls: their stress tensors (3.61), refreshed in the halo, (3.62) and
+        (3.63)."""
+        num = self.num
+        stress = np.zeros((xs.shape[0], surface_stress.stress_components(num.dim)))
+        surface_stress.interfacial_stress(fluid_grad, nb.fluid_t, nb.phases, tension, stress)
+        surface_stress.interfacial_stress(wall_grad, nb.wall_t, nb.phases, tension, stress)
         nb.halo.refresh(stress)
-        force = np.empty((nf, d))
+        force = np.empty((nb.fluid_t.size, num.dim))
         self._forces(nb.fluid_t, nb.fluid_starts, nb.nbr, xs, nds, stress, num.h, num.alpha,
                      force)
-        surface_stress.reduce_at_solid(force, np.ascontiguousarray(grad[:nf]),
-                                       nb.phases[nb.fluid_t], num.solid)
-        return force, grad
+        surface_stress.reduce_at_solid(force, fluid_grad, nb.phases[nb.fluid_t], num.solid)
+        return force
 
 
 class TwoPhase(SinglePhase):
     """SinglePhase plus the interfacial forces (3.60)-(3.63) between the phases w, n and the
-    solid, tensions num.tension."""
+    solid, tensions num.tension; the fluid's colour gradients are summed in its momentum pass
+    (physics/two_phase_momentum.py), a colour pass runs over the walls alone."""
 
     def __init__(self, num: Numerics) -> None:
         super().__init__(num)
@@ -157,26 +171,21 @@ class TwoPhase(SinglePhase):
             raise ValueError("the two-phase scheme needs the tensions between the phases")
         self.tension = num.tension
         self.interfacial = InterfacialForces(num)
-        if num.symmetric_colour_gradient:  # S0 of (3.60), summed by the momentum pass
-            self._momentum = single_phase.accelerations_and_constant_gradient.for_kernel(
-                num.kernel_id)
-        else:
-            self._momentum = None
+        fused = (with_symmetric_gradient if num.symmetric_colour_gradient
+                 else with_difference_gradient)
+        self._momentum = fused.for_kernel(num.kernel_id)
 
     def _fluid_accelerations(self, P: Particles, nb: Neighbourhood, pf: PairFields,
                              state: np.ndarray) -> np.ndarray:
         num = self.num
         nf = nb.fluid_t.size
-        if self._momentum is None:
-            acc_t = super()._fluid_accelerations(P, nb, pf, state)
-            constant_gradient = None
-        else:
-            acc_t = np.empty((nf, num.dim))
-            constant_gradient = np.empty((nf, 3))
-            self._momentum(nb.fluid_t, nb.fluid_starts, nb.nbr, state, nb.ms, num.body,
-                           num.h, num.alpha, acc_t, constant_gradient)
-        force, _ = self.interfacial(nb, pf.x, pf.number_density, self.tension,
-                                    constant_gradient)
+        acc_t = np.empty((nf, num.dim))
+        fluid_grad = np.empty((nf, num.n_phases, num.dim))
+        self._momentum(nb.fluid_t, nb.fluid_starts, nb.nbr, state, pf.number_density,
+                       nb.phases, nb.ms, num.body, num.h, num.alpha, acc_t, fluid_grad)
+        wall_grad = self.interfacial.wall_gradients(nb, pf.x, pf.number_density)
+        force = self.interfacial.from_gradients(nb, pf.x, pf.number_density, self.tension,
+                                                fluid_grad, wall_grad)
         acc_t += force / P.m[nb.own_fluid][:, None]
         return acc_t
 

@@ -53,9 +53,7 @@ class Lattice:
             self.mid, start, nbr, self.x, self.nd, phase, n_phases, n_phases - 1, self.h,
             self.alpha, with_s0, np.empty((0, 3)), grad)
         stress = np.zeros((len(self.x), 3))
-        packed = np.zeros((self.mid.size, 3))
-        ss.interfacial_stress(grad, phase[self.mid], sigma, packed)
-        stress[self.mid] = packed
+        ss.interfacial_stress(grad, self.mid, phase, sigma, stress)
         start, nbr = self.lists(self.inner)
         force = np.zeros((self.inner.size, 2))
         ss.interfacial_forces.for_kernel(self.kernel_id)(

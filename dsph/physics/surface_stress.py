@@ -41,18 +41,6 @@ def stress_components(dim: int) -> int:
     return 3 if dim == 2 else 6
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
-def _pack_positions(x, nd):
-    """Rows [x, 1/n^2]: each neighbour is then one cache line, not a gather from two arrays."""
-    n, dim = x.shape
-    s = np.empty((n, dim + 1))
-    for k in range(n):
-        for a in range(dim):
-            s[k, a] = x[k, a]
-        s[k, dim] = 1.0 / (nd[k] * nd[k])
-    return s
-
-
 @per_kernel
 def colour_gradients(kernel_id):
     """out[t, q, :] = grad C^{p q} (3.60) at target t of phase p, for every phase q != p
@@ -74,13 +62,16 @@ def colour_gradients(kernel_id):
     those targets then skip their same-phase neighbours too.
 
     with_s0 false: the difference form (module docstring): S0 is left out at every particle,
-    as at the ghosts."""
+    as at the ghosts.
+
+    The two-phase step sums the fluid's gradients in its momentum pass (two_phase_momentum)
+    and calls this for the wall ghosts alone, so positions and 1/n^2 are read where they are
+    rather than packed for every row first."""
     @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
     def colour_gradients(targets, nbr_start, nbr, x, nd, phase, n_phases, solid, h, alpha,
                          with_s0, s0_given, out):
         dim = x.shape[1]
         three = dim == 3
-        state = _pack_positions(x, nd)
         inv_h = 1.0 / h
         norm = alpha / h ** (dim + 2)
         s_q = np.zeros((n_phases, 3))
@@ -90,9 +81,9 @@ def colour_gradients(kernel_id):
             p = phase[i]
             needs_s0 = with_s0 and p != 0 and p != solid
             sum_s0 = needs_s0 and t >= given
-            inv_ni2 = state[i, dim]
-            xi0, xi1 = state[i, 0], state[i, 1]
-            xi2 = state[i, 2] if three else 0.0
+            inv_ni2 = 1.0 / (nd[i] * nd[i])
+            xi0, xi1 = x[i, 0], x[i, 1]
+            xi2 = x[i, 2] if three else 0.0
             s_q[:, :] = 0.0
             a0 = a1 = a2 = 0.0
             for k in range(nbr_start[t], nbr_start[t + 1]):
@@ -100,14 +91,14 @@ def colour_gradients(kernel_id):
                 pj = phase[j]
                 if pj == p and not sum_s0:
                     continue
-                d0 = xi0 - state[j, 0]
-                d1 = xi1 - state[j, 1]
-                d2 = xi2 - state[j, 2] if three else 0.0
+                d0 = xi0 - x[j, 0]
+                d1 = xi1 - x[j, 1]
+                d2 = xi2 - x[j, 2] if three else 0.0
                 dwr = norm * shape_derivative_over_q(
                     math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h, kernel_id)
                 if dwr == 0.0:
                     continue
-                inv_nj2 = state[j, dim]
+                inv_nj2 = 1.0 / (nd[j] * nd[j])
                 if sum_s0:
                     w0 = (inv_ni2 + inv_nj2) * dwr
                     a0 += w0 * d0
@@ -134,14 +125,16 @@ def colour_gradients(kernel_id):
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
-def interfacial_stress(grad, phase, sigma, out):
-    """(3.61): out[t] = Σ_q σ[p, q] (delta I - g g^T / delta), g = grad[t, q], delta = |g|,
-    packed symmetric; `phase` per row of grad."""
+def interfacial_stress(grad, rows, phase, sigma, out):
+    """(3.61): out[rows[t]] = Σ_q σ[p, q] (delta I - g g^T / delta), g = grad[t, q],
+    delta = |g|, p = phase[rows[t]], packed symmetric: written into the rows of the stress
+    array the force pass reads, other rows untouched."""
     dim = grad.shape[2]
     for t in range(grad.shape[0]):
-        p = phase[t]
+        i = rows[t]
+        p = phase[i]
         for c in range(out.shape[1]):
-            out[t, c] = 0.0
+            out[i, c] = 0.0
         for q in range(grad.shape[1]):
             s = sigma[p, q]
             if q == p or s == 0.0:
@@ -153,16 +146,16 @@ def interfacial_stress(grad, phase, sigma, out):
                 continue
             f = s / delta
             if dim == 2:
-                out[t, 0] += f * (delta * delta - g0 * g0)
-                out[t, 1] -= f * g0 * g1
-                out[t, 2] += f * (delta * delta - g1 * g1)
+                out[i, 0] += f * (delta * delta - g0 * g0)
+                out[i, 1] -= f * g0 * g1
+                out[i, 2] += f * (delta * delta - g1 * g1)
             else:
-                out[t, 0] += f * (delta * delta - g0 * g0)
-                out[t, 1] -= f * g0 * g1
-                out[t, 2] -= f * g0 * g2
-                out[t, 3] += f * (delta * delta - g1 * g1)
-                out[t, 4] -= f * g1 * g2
-                out[t, 5] += f * (delta * delta - g2 * g2)
+                out[i, 0] += f * (delta * delta - g0 * g0)
+                out[i, 1] -= f * g0 * g1
+                out[i, 2] -= f * g0 * g2
+                out[i, 3] += f * (delta * delta - g1 * g1)
+                out[i, 4] -= f * g1 * g2
+                out[i, 5] += f * (delta * delta - g2 * g2)
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
