@@ -170,6 +170,9 @@ class TwoPhase(SinglePhase):
         if num.tension is None:
             raise ValueError("the two-phase scheme needs the tensions between the phases")
         self.tension = num.tension
+        if num.n_phases > 3:
+            raise ValueError(f"the two-phase scheme takes two fluids and the solid, not "
+                             f"{num.n_phases} phases")
         self.interfacial = InterfacialForces(num)
         fused = (with_symmetric_gradient if num.symmetric_colour_gradient
                  else with_difference_gradient)
@@ -181,8 +184,10 @@ class TwoPhase(SinglePhase):
         nf = nb.fluid_t.size
         acc_t = np.empty((nf, num.dim))
         fluid_grad = np.empty((nf, num.n_phases, num.dim))
+        # one byte per phase code: the pair loop reads one per neighbour
+        phase_codes = nb.phases.astype(np.int8)
         self._momentum(nb.fluid_t, nb.fluid_starts, nb.nbr, state, pf.number_density,
-                       nb.phases, nb.ms, num.body, num.h, num.alpha, acc_t, fluid_grad)
+                       phase_codes, nb.ms, num.body, num.h, num.alpha, acc_t, fluid_grad)
         wall_grad = self.interfacial.wall_gradients(nb, pf.x, pf.number_density)
         force = self.interfacial.from_gradients(nb, pf.x, pf.number_density, self.tension,
                                                 fluid_grad, wall_grad)

@@ -87,8 +87,9 @@ def test_fused_colour_gradients_and_forces_equal_the_separate_passes(kernel, sym
              else two_phase_momentum.with_difference_gradient)
     acc = np.empty((fluid_t.size, 2))
     grad_f = np.empty((fluid_t.size, N_PHASES, 2))
-    fused.for_kernel(lat.kernel_id)(fluid_t, start_f, nbr_f, state, lat.nd, phase, m, body,
-                                    lat.h, lat.alpha, acc, grad_f)
+    fused.for_kernel(lat.kernel_id)(fluid_t, start_f, nbr_f, state, lat.nd,
+                                    phase.astype(np.int8), m, body, lat.h, lat.alpha, acc,
+                                    grad_f)
     grad_w = np.empty((wall_t.size, N_PHASES, 2))
     ss.colour_gradients.for_kernel(lat.kernel_id)(
         wall_t, start_w, nbr_w, lat.x, lat.nd, phase, N_PHASES, S, lat.h, lat.alpha,

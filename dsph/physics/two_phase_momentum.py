@@ -11,7 +11,7 @@ needs only sums over the same neighbours, so the loop below forms them too: S0 (
 (3.60) as printed) from w_ij, S_q from the neighbours of another phase. The separate colour
 pass (surface_stress.colour_gradients) then runs over the wall ghosts alone, whose lists hold
 fluid neighbours only. The sums are taken in the order of the lists, as the separate passes
-take them.
+took them.
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ from __future__ import annotations
 import math
 
 import numba
-import numpy as np
 
 from dsph.physics.kernels import FASTMATH, per_kernel, shape_derivative_over_q
 from dsph.physics.single_phase import INV_N2, IS_WALL, P_OVER_N2, VISCOSITY
@@ -27,7 +26,12 @@ from dsph.physics.single_phase import INV_N2, IS_WALL, P_OVER_N2, VISCOSITY
 
 def _momentum_and_colour_gradients(kernel_id: int, with_s0: int):
     """The fused loop; with_s0 (1: (3.60) as printed, 0: its difference form) and the kernel
-    id are closure constants, so each form compiles its own loop."""
+    id are closure constants, so each form compiles its own loop.
+
+    A fluid target of phase p has at most two other phases (the other fluid and the solid),
+    qa the lower one: their S_q sit in scalar accumulators, which the pair loop keeps in
+    registers (a per-phase array cost a fifth of the loop's time), and S0 is summed only where
+    it enters, at targets of a phase p > 0 (C_i = 1 against q < p)."""
     @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
     def momentum_and_colour_gradients(targets, nbr_start, nbr, state, nd, phase, m, body, h,
                                       alpha, acc, grad):
@@ -40,7 +44,6 @@ def _momentum_and_colour_gradients(kernel_id: int, with_s0: int):
         c_wall = 2 * dim + IS_WALL
         inv_h = 1.0 / h
         norm = alpha / h ** (dim + 2)
-        s_q = np.zeros((n_phases, 3))
         for t in range(targets.size):
             i = targets[t]
             p = phase[i]
@@ -53,7 +56,10 @@ def _momentum_and_colour_gradients(kernel_id: int, with_s0: int):
             vi2 = state[i, dim + 2] if three else 0.0
             f0 = f1 = f2 = 0.0
             g0 = g1 = g2 = 0.0
-            s_q[:, :] = 0.0
+            qa = 1 if p == 0 else 0  # the other phases: qa, and qb = the solid if p + qa < 2
+            need_s0 = with_s0 == 1 and p != 0
+            a0 = a1 = a2 = 0.0  # S_qa
+            b0 = b1 = b2 = 0.0  # S_qb
             for k in range(nbr_start[t], nbr_start[t + 1]):
                 j = nbr[k]
                 d0 = xi0 - state[j, 0]
@@ -74,22 +80,29 @@ def _momentum_and_colour_gradients(kernel_id: int, with_s0: int):
                 f1 += fv * (vi1 - state[j, dim + 1]) - fp * d1
                 if three:
                     f2 += fv * (vi2 - state[j, dim + 2]) - fp * d2
-                if with_s0 == 1:
+                if need_s0:
                     g0 += w0 * d0
                     g1 += w0 * d1
-                    g2 += w0 * d2
+                    if three:
+                        g2 += w0 * d2
                 pj = phase[j]
                 if pj != p:  # the bulk of a phase skips this: only S_q, q != p, is needed
                     wq = inv_nj2 * dwr
-                    s_q[pj, 0] += wq * d0
-                    s_q[pj, 1] += wq * d1
-                    s_q[pj, 2] += wq * d2
+                    if pj == qa:
+                        a0 += wq * d0
+                        a1 += wq * d1
+                        if three:
+                            a2 += wq * d2
+                    else:
+                        b0 += wq * d0
+                        b1 += wq * d1
+                        if three:
+                            b2 += wq * d2
             inv_m = 1.0 / m[i]
             acc[t, 0] = f0 * inv_m + body[0]
             acc[t, 1] = f1 * inv_m + body[1]
             if three:
                 acc[t, 2] = f2 * inv_m + body[2]
-            # S0 enters where C_i = 1, i.e. against the phases q < p (none for p = 0)
             n_i = nd[i]
             for q in range(n_phases):
                 if q == p:
@@ -98,10 +111,17 @@ def _momentum_and_colour_gradients(kernel_id: int, with_s0: int):
                     continue
                 c_i = 0.0 if p < q else 1.0
                 c_0 = c_i if with_s0 == 1 else 0.0
-                grad[t, q, 0] = n_i * (c_0 * g0 + (1.0 - 2.0 * c_i) * s_q[q, 0])
-                grad[t, q, 1] = n_i * (c_0 * g1 + (1.0 - 2.0 * c_i) * s_q[q, 1])
-                if three:
-                    grad[t, q, 2] = n_i * (c_0 * g2 + (1.0 - 2.0 * c_i) * s_q[q, 2])
+                c_q = 1.0 - 2.0 * c_i
+                if q == qa:
+                    grad[t, q, 0] = n_i * (c_0 * g0 + c_q * a0)
+                    grad[t, q, 1] = n_i * (c_0 * g1 + c_q * a1)
+                    if three:
+                        grad[t, q, 2] = n_i * (c_0 * g2 + c_q * a2)
+                else:
+                    grad[t, q, 0] = n_i * (c_0 * g0 + c_q * b0)
+                    grad[t, q, 1] = n_i * (c_0 * g1 + c_q * b1)
+                    if three:
+                        grad[t, q, 2] = n_i * (c_0 * g2 + c_q * b2)
     return momentum_and_colour_gradients
 
 
@@ -110,7 +130,8 @@ def with_symmetric_gradient(kernel_id):
     """acc[t, :] = du/dt (3.45, 3.55, 3.59) of the fluid `targets` (cell-sorted rows of the
     packed pair state, single_phase.pack_pair_state) and grad[t, q, :] = grad C^{pq} (3.60) as
     printed, with the S0 term, for every phase q (zero for q = p, the target's phase);
-    nd: number densities, phase: phases, per row."""
+    nd: number densities, phase: phase codes (int8 keeps them in cache), per row; at most
+    three phases (two fluids and the solid)."""
     return _momentum_and_colour_gradients(kernel_id, 1)
 
 
