@@ -125,3 +125,48 @@ def test_fused_colour_gradients_and_forces_equal_the_separate_passes(kernel, sym
     f_scale = np.abs(f_alone).max()
     assert f_scale > 0
     assert np.abs(f_fused - f_alone).max() <= 1e-12 * f_scale
+
+
+@pytest.mark.parametrize("form", ["symmetric", "difference"])
+def test_two_phase_step_gives_the_forces_of_the_separate_colour_pass(form):
+    """Through the scheme, on the capillary rise (walls, contact angle) with its fluid shaken
+    by up to 0.2 dx: the colour gradients the momentum pass sums for the fluid and the walls'
+    own pass equal those of one colour pass over all targets (the measurements' path), and so
+    do the reduced interfacial forces (3.60)-(3.63) built on them."""
+    from pathlib import Path
+
+    from mpi4py import MPI
+
+    from dsph.config import load
+    from dsph.run import setup
+
+    root = Path(__file__).resolve().parents[1]
+    cfg = load(root / "runs/capillary_rise.toml", ["capillary_rise.resolution=8",
+                                                    f"tension.colour_gradient={form}"])
+    _, sim = setup(MPI.COMM_SELF, cfg)
+    P, num = sim.particles, sim.num
+    fluid = P.kind == FLUID
+    shake = np.random.default_rng(5).uniform(-0.2, 0.2, P.x.shape) * num.dx
+    P.arrays["x"] = np.where(fluid[:, None], P.x + shake, P.x)
+    sim.current_fields()  # lists at the shaken positions
+    nb, scheme = sim.neighbourhood, sim.scheme
+    pf = scheme.pair_fields(P, P.x, P.u, nb)
+    state = pack_pair_state(pf.x, pf.v, pf.pressure, pf.number_density, nb.mus, nb.kinds)
+    nf = nb.fluid_t.size
+
+    force_alone, grad_alone = scheme.interfacial(nb, pf.x, pf.number_density, scheme.tension)
+    acc = np.empty((nf, num.dim))
+    grad_f = np.empty((nf, num.n_phases, num.dim))
+    scheme._momentum(nb.fluid_t, nb.fluid_starts, nb.nbr, state, pf.number_density,
+                     nb.phases.astype(np.int8), nb.ms, num.body, num.h, num.alpha, acc, grad_f)
+    grad_w = scheme.interfacial.wall_gradients(nb, pf.x, pf.number_density)
+    force = scheme.interfacial.from_gradients(nb, pf.x, pf.number_density, scheme.tension,
+                                              grad_f, grad_w)
+
+    scale = np.abs(grad_alone).max()
+    assert np.abs(grad_f - grad_alone[:nf]).max() <= 1e-12 * scale
+    assert np.array_equal(grad_w, grad_alone[nf:])
+    assert np.abs(grad_w[:, W]).max() > 1e-3 * scale  # the walls see the wetting phase
+    f_scale = np.abs(force_alone).max()
+    assert f_scale > 0
+    assert np.abs(force - force_alone).max() <= 1e-12 * f_scale
