@@ -57,9 +57,10 @@ def colour_gradients(kernel_id):
     same-phase neighbours before any arithmetic: the bulk of the wetting phase, usually most
     of the particles, then costs one phase lookup per neighbour.
 
-    s0_given[t] holds S0 of the first s0_given.shape[0] targets where the caller has it (the
-    momentum pass sums the same pair weights, single_phase.accelerations_and_constant_gradient);
-    those targets then skip their same-phase neighbours too.
+    s0_given[t] holds S0 of the first s0_given.shape[0] targets where the caller has it
+    (single_phase.accelerations_and_constant_gradient sums the same pair weights); those
+    targets then skip their same-phase neighbours too. The time step passes none: it sums the
+    fluid's whole gradients in its momentum pass (two_phase_momentum).
 
     with_s0 false: the difference form (module docstring): S0 is left out at every particle,
     as at the ghosts.
