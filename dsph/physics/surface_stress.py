@@ -59,8 +59,7 @@ def colour_gradients(kernel_id):
 
     s0_given[t] holds S0 of the first s0_given.shape[0] targets where the caller has it
     (single_phase.accelerations_and_constant_gradient sums the same pair weights); those
-    targets then skip their same-phase neighbours too. The time step passes none: it sums the
-    fluid's whole gradients in its momentum pass (two_phase_momentum).
+    targets then skip their same-phase neighbours too.
 
     with_s0 false: the difference form (module docstring): S0 is left out at every particle,
     as at the ghosts.
