@@ -127,3 +127,17 @@ def test_a_new_run_builds_its_case_once(tmp_path, monkeypatch):
     summary = loop.run(MPI.COMM_SELF, cfg, tmp_path / "out", RunLimits(t_end=1.0, max_steps=2))
     assert summary["steps"] == 2
     assert made == ["poiseuille"]
+
+
+def test_a_run_answers_numbas_blas_probe_without_importing_scipy_linalg(tmp_path):
+    """numba's BLAS probe would import all of scipy.linalg; the run's kernels still compile
+    and run, and scipy.linalg imports as usual afterwards."""
+    loaded = modules_after(
+        "import contextlib, io\nfrom dsph import cli\n"
+        "with contextlib.redirect_stderr(io.StringIO()):\n"
+        f"    assert cli.main(['run', 'runs/poiseuille.toml', '--max-steps', '3', '--out', "
+        f"{str(tmp_path / 'out')!r}]) == 0\n"
+        "import numba.np.arraymath as am\nassert not am._HAVE_BLAS\n"
+        "import sys\nlinalg_before = 'scipy.linalg' in sys.modules\n"
+        "import scipy.linalg.cython_blas\nassert not linalg_before")
+    assert "scipy.linalg" in loaded  # imported at the end, by the test itself

@@ -21,6 +21,7 @@ from dsph.io.checkpoint import (
     read_checkpoint,
     restart_candidates,
 )
+from dsph.numba_startup import skip_blas_probe
 from dsph.parallel.balance import Rebalancing
 from dsph.parallel.decomposition import DecompositionError, Slabs, equal_slabs
 from dsph.particles import CARRIED_FIELDS, FLUID, Particles
@@ -135,6 +136,7 @@ def setup(comm: MPI.Comm, cfg: Config, restart: Checkpoint | None = None,
     """Build this rank's particles (or take them from a checkpoint, to continue that run or,
     as `initial`, to start a new one from its particles) and the simulation; `case`: the
     case of cfg if the caller made it already (a porous geometry takes long to build)."""
+    skip_blas_probe()
     case = make_case(cfg) if case is None else case
     domain = case.domain()
     derived = derived_numbers(cfg, case)
