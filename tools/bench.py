@@ -97,8 +97,18 @@ def case_table(name: str, colour_gradient: str = "symmetric") -> dict[str, dict[
     }
 
 
+# SECTION.KEY=VALUE settings of --set for the in-process modes (with --baseline they go to
+# this tree's runs only, through the command line)
+SETTINGS: list[str] = []
+
+
 def case_config(name: str, colour_gradient: str = "symmetric") -> Config:
-    return resolve(case_table(name, colour_gradient), source=f"bench-{name}")
+    table = case_table(name, colour_gradient)
+    for setting in SETTINGS:
+        key, value = setting.split("=", 1)
+        section, option = key.split(".", 1)
+        table.setdefault(section, {})[option] = value
+    return resolve(table, source=f"bench-{name}")
 
 
 def bench(comm: MPI.Comm, name: str, colour_gradient: str = "symmetric") -> dict[str, float]:
@@ -330,9 +340,10 @@ def main() -> int:
                     "of steps (for revisions whose time steps differ)")
     ap.add_argument("--json", type=Path, help="with --baseline: write every number here")
     ap.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE",
-                    help="with --baseline: a case setting for this tree's runs only (e.g. "
-                         "time.integrator=kick_drift_kick); repeatable")
+                    help="a case setting, e.g. time.integrator=kick_drift_kick (string values "
+                         "only); with --baseline for this tree's runs only; repeatable")
     args = ap.parse_args()
+    SETTINGS.extend(args.settings)
     if args.baseline:
         return baseline(args)
     comm = MPI.COMM_WORLD
