@@ -34,7 +34,7 @@ import math
 import numba
 import numpy as np
 
-from dsph.physics.kernels import FASTMATH, per_kernel, shape_derivative_over_q
+from dsph.physics.kernels import FASTMATH, per_kernel, shape_derivative_over_q, specialised_on
 
 
 def stress_components(dim: int) -> int:
@@ -177,15 +177,19 @@ def _pack_stress(x, nd, stress):
     return s, active
 
 
-@per_kernel
-def interfacial_forces(kernel_id):
+@specialised_on("dim")
+def interfacial_forces(kernel_id, dim):
     """(3.62): out[t, :] = Σ_j [Π_i / n_i^2 + Π_j / n_j^2] · dW_ij/dr e_ij for the targets;
     `stress` packed per cell-sorted row. A target without stress takes only the neighbours
-    that have one (the other terms are exactly zero)."""
+    that have one (the other terms are exactly zero). The dimension is a compile-time
+    constant, and pairs beyond the support are summed (they add exactly zero) rather than
+    skipped: the loop then vectorises."""
+    three = dim == 3
+
     @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
     def interfacial_forces(targets, nbr_start, nbr, x, nd, stress, h, alpha, out):
-        dim = x.shape[1]
-        three = dim == 3
+        if x.shape[1] != dim:
+            raise ValueError("positions have not the dimension the loop was compiled for")
         state, active = _pack_stress(x, nd, stress)
         inv_h = 1.0 / h
         norm = alpha / h ** (dim + 2)
@@ -210,8 +214,6 @@ def interfacial_forces(kernel_id):
                 d2 = xi2 - state[j, 2] if three else 0.0
                 dwr = norm * shape_derivative_over_q(
                     math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h, kernel_id)
-                if dwr == 0.0:
-                    continue
                 if three:
                     t0 = (s0 + state[j, dim]) * dwr
                     t1 = (s1 + state[j, dim + 1]) * dwr

@@ -20,28 +20,30 @@ import math
 
 import numba
 
-from dsph.physics.kernels import FASTMATH, per_kernel, shape_derivative_over_q
+from dsph.physics.kernels import FASTMATH, shape_derivative_over_q, specialised_on
 from dsph.physics.single_phase import INV_N2, IS_WALL, P_OVER_N2, VISCOSITY
 
 
-def _momentum_and_colour_gradients(kernel_id: int, with_s0: int):
-    """The fused loop; with_s0 (1: (3.60) as printed, 0: its difference form) and the kernel
-    id are closure constants, so each form compiles its own loop.
+def _momentum_and_colour_gradients(kernel_id: int, with_s0: int, dim: int):
+    """The fused loop; with_s0 (1: (3.60) as printed, 0: its difference form), the kernel id
+    and the dimension are closure constants, so each form compiles its own loop.
 
     A fluid target of phase p has at most two other phases (the other fluid and the solid),
     qa the lower one: their S_q sit in scalar accumulators, which the pair loop keeps in
     registers (a per-phase array cost a fifth of the loop's time), and S0 is summed only where
     it enters, at targets of a phase p > 0 (C_i = 1 against q < p)."""
+    three = dim == 3
+    c_pn2 = 2 * dim + P_OVER_N2
+    c_in2 = 2 * dim + INV_N2
+    c_mu = 2 * dim + VISCOSITY
+    c_wall = 2 * dim + IS_WALL
+
     @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
     def momentum_and_colour_gradients(targets, nbr_start, nbr, state, nd, phase, m, body, h,
                                       alpha, acc, grad):
-        dim = body.size
-        three = dim == 3
+        if body.size != dim:
+            raise ValueError("the body force has not the dimension the loop was compiled for")
         n_phases = grad.shape[1]
-        c_pn2 = 2 * dim + P_OVER_N2
-        c_in2 = 2 * dim + INV_N2
-        c_mu = 2 * dim + VISCOSITY
-        c_wall = 2 * dim + IS_WALL
         inv_h = 1.0 / h
         norm = alpha / h ** (dim + 2)
         for t in range(targets.size):
@@ -125,18 +127,18 @@ def _momentum_and_colour_gradients(kernel_id: int, with_s0: int):
     return momentum_and_colour_gradients
 
 
-@per_kernel
-def with_symmetric_gradient(kernel_id):
+@specialised_on("dim")
+def with_symmetric_gradient(kernel_id, dim):
     """acc[t, :] = du/dt (3.45, 3.55, 3.59) of the fluid `targets` (cell-sorted rows of the
     packed pair state, single_phase.pack_pair_state) and grad[t, q, :] = grad C^{pq} (3.60) as
     printed, with the S0 term, for every phase q (zero for q = p, the target's phase);
     nd: number densities, phase: phase codes (int8 keeps them in cache), per row; at most
     three phases (two fluids and the solid)."""
-    return _momentum_and_colour_gradients(kernel_id, 1)
+    return _momentum_and_colour_gradients(kernel_id, 1, dim)
 
 
-@per_kernel
-def with_difference_gradient(kernel_id):
+@specialised_on("dim")
+def with_difference_gradient(kernel_id, dim):
     """with_symmetric_gradient, the colour gradients in the difference form (no S0 term;
     surface_stress docstring)."""
-    return _momentum_and_colour_gradients(kernel_id, 0)
+    return _momentum_and_colour_gradients(kernel_id, 0, dim)
