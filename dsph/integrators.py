@@ -183,7 +183,8 @@ class KickDriftKick(Integrator):
         P, dt = sim.particles, sim.num.dt
         if self.carried:
             sim.prepare_lists()  # first: a rebuild may wrap, migrate or reorder
-            a0, du0 = P.acc, P.shift
+            a0 = P.acc
+            du0 = None if isinstance(self.position_correction, NoCorrection) else P.shift
         else:
             now = sim.current_fields()
             a0, du0 = now.acc, self._shift(P, sim, now)
