@@ -5,6 +5,7 @@ lists, and every sum over them, do not depend on the decomposition."""
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -114,6 +115,12 @@ class Neighbourhood:
     @property
     def wall_starts(self) -> np.ndarray:
         return self.nbr_start[self.fluid_t.size:]
+
+    @functools.cached_property
+    def phase_codes(self) -> np.ndarray:
+        """phases as int8, made once per build: the two-phase pair loop reads one per
+        neighbour."""
+        return self.phases.astype(np.int8)
 
     @property
     def targets(self) -> np.ndarray:

@@ -182,10 +182,8 @@ class TwoPhase(SinglePhase):
         nf = nb.fluid_t.size
         acc_t = np.empty((nf, num.dim))
         fluid_grad = np.empty((nf, num.n_phases, num.dim))
-        # one byte per phase code: the pair loop reads one per neighbour
-        phase_codes = nb.phases.astype(np.int8)
         self._momentum(nb.fluid_t, nb.fluid_starts, nb.nbr, state, pf.number_density,
-                       phase_codes, nb.ms, num.body, num.h, num.alpha, acc_t, fluid_grad)
+                       nb.phase_codes, nb.ms, num.body, num.h, num.alpha, acc_t, fluid_grad)
         wall_grad = self.interfacial.wall_gradients(nb, pf.x, pf.number_density)
         force = self.interfacial.from_gradients(nb, pf.x, pf.number_density, self.tension,
                                                 fluid_grad, wall_grad)
