@@ -92,13 +92,15 @@ def sort_into_cells(cell, key_id, key_image, ncells_total):
 
 @numba.njit(cache=True, error_model="numpy")
 def build_neighbour_lists(x, kind, cell, cell_start, rows, span, targets, cutoff, nbr_start,
-                          nbr):
+                          nbr, walls_list_walls=False):
     """Neighbour lists (CSR) of `targets` within `cutoff`, in cell-sorted index space.
 
     The stencil is walked as rows of `span` cells consecutive along axis 0 (`rows`: offset of
     each row's first cell): their particles are one contiguous range of the cell-sorted
     arrays, visited in the order of the full stencil. Fluid targets list every neighbour;
-    wall targets list fluid neighbours only (all the wall extrapolation needs). A particle is
+    wall targets list fluid neighbours only (all the wall extrapolation needs), or with
+    walls_list_walls wall neighbours only (the ghosts' colour gradients of
+    physics/wetting.py, a list of their own). A particle is
     not its own neighbour. Returns the number of pairs found: if it exceeds nbr.size the
     lists are incomplete and the caller retries larger.
     """
@@ -119,7 +121,7 @@ def build_neighbour_lists(x, kind, cell, cell_start, rows, span, targets, cutoff
             for k in range(cell_start[cc], cell_start[cc + span]):
                 if k == i:
                     continue
-                if not fluid_target and kind[k] != FLUID:
+                if not fluid_target and (kind[k] == FLUID) == walls_list_walls:
                     continue
                 d0 = xi0 - x[k, 0]
                 d1 = xi1 - x[k, 1]

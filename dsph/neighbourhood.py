@@ -106,6 +106,10 @@ class Neighbourhood:
     wall_rho0: np.ndarray
     wall_c2: np.ndarray
     wall_u: np.ndarray
+    # lists of the owned walls' wall neighbours (CSR over wall_t), for runs whose ghosts take
+    # part in the colour gradients (physics/wetting.py); None otherwise
+    wall_wall_start: np.ndarray | None = None
+    wall_wall: np.ndarray | None = None
 
     @property
     def fluid_starts(self) -> np.ndarray:
@@ -146,7 +150,8 @@ class NeighbourBuilder:
 
     def __init__(self, num: Numerics) -> None:
         self.num = num
-        self._capacity = 0
+        self._capacity = 0  # list entries reserved for the next build
+        self._wall_wall_capacity = 0
 
     def build(self, comm: MPI.Comm, particles: Particles, x: np.ndarray, slabs: Slabs,
               domain: Domain, grid: CellGrid, step: int) -> Neighbourhood:
@@ -184,6 +189,10 @@ class NeighbourBuilder:
         cells = cell[order]
         del cell
         nbr_start, nbr = self._lists(xs, kinds, cells, cell_start, targets, grid)
+        wall_wall_start = wall_wall = None
+        if num.wall_wall_lists:
+            wall_wall_start, wall_wall = self._lists(xs, kinds, cells, cell_start,
+                                                     inv[own_wall], grid, walls_list_walls=True)
         del xs, cells, cell_start, targets
         halo.place(send_pos=inv[idx], recv_pos=inv[n_own:])
         return Neighbourhood(
@@ -193,28 +202,31 @@ class NeighbourBuilder:
             ms=np.concatenate([P.m, halo_f[:, d]])[order],
             mus=np.concatenate([P.mu, halo_f[:, d + 1]])[order],
             phases=np.ascontiguousarray(np.concatenate([P.phase, halo_i[:, 3]])[order]),
-            wall_rho0=P.rho0[own_wall], wall_c2=P.c2[own_wall], wall_u=P.wall_u[own_wall])
+            wall_rho0=P.rho0[own_wall], wall_c2=P.c2[own_wall], wall_u=P.wall_u[own_wall],
+            wall_wall_start=wall_wall_start, wall_wall=wall_wall)
 
     def _lists(self, xs: np.ndarray, kinds: np.ndarray, cells: np.ndarray,
-               cell_start: np.ndarray, targets: np.ndarray, grid: CellGrid
-               ) -> tuple[np.ndarray, np.ndarray]:
+               cell_start: np.ndarray, targets: np.ndarray, grid: CellGrid,
+               walls_list_walls: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """nbr_start (int64) and nbr (`index_dtype(rows)`, exactly the entries needed)."""
         num = self.num
         cutoff = num.cutoff + num.list_skin
-        if self._capacity == 0:
+        slot = "_wall_wall_capacity" if walls_list_walls else "_capacity"
+        if getattr(self, slot) == 0:
             per = int(1.5 * (2 * cutoff / num.dx + 1) ** num.dim) + 8
-            self._capacity = max(1024, targets.size * per)
+            setattr(self, slot, max(1024, targets.size * per))
         dtype = index_dtype(xs.shape[0])
         while True:
+            capacity = getattr(self, slot)
             nbr_start = np.empty(targets.size + 1, dtype=np.int64)
-            nbr = np.empty(self._capacity, dtype=dtype)
+            nbr = np.empty(capacity, dtype=dtype)
             needed = build_neighbour_lists(xs, kinds, cells, cell_start, grid.rows, grid.span,
-                                           targets, cutoff, nbr_start, nbr)
-            if needed <= self._capacity:
+                                           targets, cutoff, nbr_start, nbr, walls_list_walls)
+            if needed <= capacity:
                 # the capacity's untouched tail is given back in place (realloc), not copied
                 nbr.resize(needed, refcheck=False)
                 return nbr_start, nbr
-            self._capacity = int(needed * 1.2) + 1024
+            setattr(self, slot, int(needed * 1.2) + 1024)
 
 
 def index_dtype(rows: int) -> type:

@@ -43,6 +43,12 @@ class Numerics:
     symmetric_colour_gradient: bool = True  # (3.60) as printed (with S0); False: difference
     uniform_viscosity: bool = False  # every fluid of the run has one mu: mu_ij = mu_i always
     walls: bool = True  # the run has wall particles (on some rank)
+    wetting: str = "interface_stresses"  # or "ghost_colour" (physics/wetting.py)
+
+    @property
+    def wall_wall_lists(self) -> bool:
+        """Whether the walls also list their wall neighbours (ghost-colour wetting)."""
+        return self.tension is not None and self.wetting == "ghost_colour"
 
     @property
     def solid(self) -> int:

@@ -117,6 +117,12 @@ CORE_SCHEMA: dict[str, dict[str, Key]] = {
                                "constant (nonzero on disordered particles); or difference, "
                                "which leaves that term out (zero away from the interfaces, "
                                "the same on a lattice)", choices=("symmetric", "difference")),
+        "wetting": Key("str", "interface_stresses", "how the solid sets the contact angle: "
+                       "interface_stresses, the thesis' w/s and n/s interfacial stresses "
+                       "(3.61) on fluid and wall ghosts; or ghost_colour, the w/n interface "
+                       "continued into the wall ghosts at Young's angle (2.86) "
+                       "(dsph/physics/wetting.py)", choices=("interface_stresses",
+                                                              "ghost_colour")),
     },
     "body_force": {
         "acceleration": Key("floats", None, "body acceleration b [m/s^2], one entry per "

@@ -22,7 +22,7 @@ import numpy as np
 from dsph.neighbourhood import Neighbourhood
 from dsph.numerics import Numerics
 from dsph.particles import Particles
-from dsph.physics import gather, single_phase, surface_stress, transport_velocity, walls
+from dsph.physics import gather, single_phase, surface_stress, transport_velocity, walls, wetting
 from dsph.physics.two_phase_momentum import with_difference_gradient, with_symmetric_gradient
 
 _NOT_SUMMED = np.empty((0, 3))  # no S0 sums of (3.60) given: the pass forms those it needs
@@ -115,6 +115,11 @@ class InterfacialForces:
         key = num.loop_key
         self._colour_gradients = surface_stress.colour_gradients.specialised(key)
         self._forces = surface_stress.interfacial_forces.specialised(key)
+        self.ghost_colour = num.wetting == "ghost_colour"
+        if self.ghost_colour:
+            self._ghost_colour_stress = wetting.GhostColourStress(
+                key, float(num.tension[0, 1]), wetting.young_angle(num.tension, 0, 1, num.solid),
+                num.h, num.alpha, num.solid)
 
     def __call__(self, nb: Neighbourhood, xs: np.ndarray, nds: np.ndarray,
                  tension: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -131,9 +136,12 @@ class InterfacialForces:
         return self.from_gradients(nb, xs, nds, tension, grad[:nf], grad[nf:]), grad
 
     def wall_gradients(self, nb: Neighbourhood, xs: np.ndarray, nds: np.ndarray
-                       ) -> np.ndarray:
-        """Colour gradients (3.60) of the owned walls, in the order of nb.wall_t."""
+                       ) -> np.ndarray | None:
+        """Colour gradients (3.60) of the owned walls, in the order of nb.wall_t; None with
+        ghost-colour wetting, which colours the ghosts from the fluid's gradients instead."""
         num = self.num
+        if self.ghost_colour:
+            return None
         grad = np.empty((nb.wall_t.size, num.n_phases, num.dim))
         self._colour_gradients(nb.wall_t, nb.wall_starts, nb.nbr, xs, nds, nb.phases,
                                num.n_phases, num.solid, num.h, num.alpha,
@@ -147,6 +155,8 @@ class InterfacialForces:
         owned fluid and walls: their stress tensors (3.61), refreshed in the halo, (3.62) and
         (3.63)."""
         num = self.num
+        if self.ghost_colour:
+            return self._with_ghost_colours(nb, xs, nds, fluid_grad)
         stress = np.zeros((xs.shape[0], surface_stress.stress_components(num.dim)))
         surface_stress.interfacial_stress(fluid_grad, nb.fluid_t, nb.phases, tension, stress)
         surface_stress.interfacial_stress(wall_grad, nb.wall_t, nb.phases, tension, stress)
@@ -155,6 +165,26 @@ class InterfacialForces:
         self._forces(nb.fluid_t, nb.fluid_starts, nb.nbr, xs, nds, stress, num.h, num.alpha,
                      force)
         surface_stress.reduce_at_solid(force, fluid_grad, nb.phases[nb.fluid_t], num.solid)
+        return force
+
+
+    def _with_ghost_colours(self, nb: Neighbourhood, xs: np.ndarray, nds: np.ndarray,
+                            fluid_grad: np.ndarray) -> np.ndarray:
+        """physics/wetting.py: the w/n stress of fluid and ghosts coloured at Young's angle,
+        refreshed in the halo, (3.62) and (3.63). The fluid's w/n column of fluid_grad gets
+        the ghosts' part in place (the areas and P_C^sa read it)."""
+        num = self.num
+        nf = nb.fluid_t.size
+        phase_f = nb.phases[nb.fluid_t]
+        rows_f, other = np.arange(nf), np.where(phase_f == 0, 1, 0)
+        g_wn = np.ascontiguousarray(fluid_grad[rows_f, other])
+        stress = self._ghost_colour_stress(nb, xs, nds, g_wn, nb.halo.refresh)
+        fluid_grad[rows_f, other] = g_wn
+        nb.halo.refresh(stress)
+        force = np.empty((nf, num.dim))
+        self._forces(nb.fluid_t, nb.fluid_starts, nb.nbr, xs, nds, stress, num.h, num.alpha,
+                     force)
+        surface_stress.reduce_at_solid(force, fluid_grad, phase_f, num.solid)
         return force
 
 

@@ -7,10 +7,13 @@ gradients that force reads."""
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 from scipy.spatial import cKDTree
 
 from dsph.physics import surface_stress as ss
+from dsph.physics import wetting
 from dsph.physics.kernels import LoopKey, kernel_spec, normalisation
 from dsph.physics.single_phase import number_density
 
@@ -60,3 +63,40 @@ class Lattice:
         ss.interfacial_forces.specialised(self.loop_key)(
             self.inner, start, nbr, self.x, self.nd, stress, self.h, self.alpha, force)
         return grad, force
+
+    def ghost_colour_interfaces(self, phase: np.ndarray, sigma_wn: float, theta: float,
+                                solid: int = 2) -> tuple[np.ndarray, np.ndarray]:
+        """physics/wetting.py on the lattice: particles of phase `solid` are wall ghosts,
+        coloured at Young's angle theta [rad]; w/n colour gradients at the `mid` fluid (with
+        the ghosts), interfacial forces (3.62) at `inner` (not reduced by (3.63))."""
+        fluid_t = self.mid[phase[self.mid] != solid]
+        wall_t = self.mid[phase[self.mid] == solid]
+        lists = SimpleNamespace(n_rows=len(self.x), phases=phase, fluid_t=fluid_t,
+                                wall_t=wall_t)
+        lists.fluid_starts, lists.nbr = self.lists(fluid_t)
+        n_f = lists.fluid_starts[-1]
+        w_start, w_nbr = self.lists(wall_t)
+        is_fluid = phase[w_nbr] != solid
+        for name, keep in (("wall_starts", is_fluid), ("wall_wall_start", ~is_fluid)):
+            counts = np.add.reduceat(keep, w_start[:-1]) if wall_t.size else np.zeros(0, int)
+            setattr(lists, name, n_f * (name == "wall_starts")
+                    + np.concatenate([[0], np.cumsum(counts)]).astype(np.int64))
+        # the scheme lists fluid targets first, then walls (one CSR); here the walls' fluid
+        # neighbours continue the fluid's array
+        lists.nbr = np.concatenate([lists.nbr, w_nbr[is_fluid]])
+        lists.wall_wall = w_nbr[~is_fluid]
+        n_phases = 3
+        grad = np.zeros((fluid_t.size, n_phases, 2))
+        ss.colour_gradients.specialised(self.loop_key)(
+            fluid_t, lists.fluid_starts, lists.nbr, self.x, self.nd, phase, n_phases, solid,
+            self.h, self.alpha, False, np.empty((0, 3)), grad)
+        other = np.where(phase[fluid_t] == 0, 1, 0)
+        g_wn = np.ascontiguousarray(grad[np.arange(fluid_t.size), other])
+        stress = wetting.GhostColourStress(self.loop_key, sigma_wn, theta, self.h, self.alpha,
+                                           solid)(lists, self.x, self.nd, g_wn,
+                                                  lambda *columns: None)
+        start, nbr = self.lists(self.inner)
+        force = np.zeros((self.inner.size, 2))
+        ss.interfacial_forces.specialised(self.loop_key)(
+            self.inner, start, nbr, self.x, self.nd, stress, self.h, self.alpha, force)
+        return g_wn, force

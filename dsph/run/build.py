@@ -113,7 +113,8 @@ def numerics(cfg: Config, derived: dict[str, float], domain: Domain) -> Numerics
         p0=derived["p0"], dt=derived["dt"], skin=cfg["parallel"]["skin"],
         transport_pressure=derived["p_b"], n_phases=len(fluid_phases(cfg)) + 1,
         tension=tension_matrix(cfg),
-        symmetric_colour_gradient=cfg["tension"]["colour_gradient"] == "symmetric")
+        symmetric_colour_gradient=cfg["tension"]["colour_gradient"] == "symmetric",
+        wetting=cfg["tension"]["wetting"])
     if num.rehome_margin < 0.5 * num.list_skin:
         least = num.list_skin * (1 + 0.5 / 0.9) / num.cutoff
         raise ConfigError(f"{cfg.source}: [parallel] skin: {num.skin:g} leaves the halo no "

@@ -1,0 +1,301 @@
+"""Young's contact angle prescribed at the wall by the colour of the wall ghosts.
+
+The thesis' model lets three interfaces meet at the contact line, w/n, w/s and n/s, each a
+continuum surface stress (3.60)-(3.63) with its own tension; Young's balance (2.86) then
+holds for fluid and ghosts together, but a share of the wall interfaces' pull acts on the
+ghosts, which do not move, so the fluid's angle is not Young's
+(docs/validation/contact_line_forces.md). Here the solid enters only through the angle:
+
+- the w/n interface alone carries stress, sigma_wn (I - n n) delta (3.61);
+- every wall ghost g takes a colour C_g in {0 (w), 1 (n)}, the phase it would have if the
+  interface next to it continued straight into the wall at Young's angle theta
+  (cos theta = (sigma_ns - sigma_ws) / sigma_wn, (2.86)): from its fluid neighbours j
+  (V_j = 1/n_j) the Shepard colour C' = Σ C_j W V / Σ W V at their centroid x', the Shepard
+  mean g' of their colour gradients, the wall normal m = (x' - x_g) / |x' - x_g| into the
+  fluid, and the prescribed normal n_theta = cos(theta) m + sin(theta) t, t the unit part of
+  g' along the wall; then C_g = 1 where C' - 1/2 + |g'| n_theta . (x_g - x') > 0 (the linear
+  extrapolation of the colour with the interface at theta, cut at its mid-value). Ghosts
+  with no fluid in reach take no colour and stay out of the sums.
+- colour gradients (3.60) in the difference form n_i Σ_j (C_j - C_i) / n_j^2 dW_ij e_ij at
+  the fluid include the ghosts' colours, and at the ghosts run over fluid and ghosts, so the
+  interface is one band across the wall surface; the stress of the ghosts enters (3.62) as
+  the fluid's does; (3.63) removes the wall-normal part at the fluid as before.
+
+At Young's angle a straight interface is then a straight band through fluid and ghosts and
+feels no force at the wall; at another angle the band kinks at the wall surface and its
+curvature turns the fluid's interface towards theta. This is the geometric wetting condition
+of colour-gradient lattice-Boltzmann models (Leclaire et al. 2017, Akai et al. 2018) and of
+the normal correction of Breinlinger et al. (2013), set on the ghosts of Adami's walls.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numba
+import numpy as np
+
+from dsph.physics.kernels import FASTMATH, LoopKey, per_kernel, shape, shape_derivative_over_q
+
+NO_COLOUR = -1.0  # a ghost with no fluid neighbour: left out of the colour sums
+
+
+@per_kernel
+def ghost_anchors(kernel_id):
+    """For the wall targets, from their fluid neighbours j (lists of fluid only): the Shepard
+    colour shepard[t] = Σ C_j W V / Σ W V (V_j = 1/n_j), and where w/n interface particles
+    (|grad_j| > 0) are in reach an anchor: the point X = Σ δ_j x_j / Σ δ_j of the interface
+    next to the wall and the normal n_theta = cos(theta) m + sin(theta) t, m = (x' - x_g)/|..|
+    the wall normal into the fluid (x' the Shepard centroid), t the unit part along the wall
+    of Σ δ_j grad_j. anchors[g] = [X, n_theta, 1] (row g = walls[t]), else [.., 0]."""
+    @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+    def ghost_anchors(walls, nbr_start, nbr, x, nd, colour, grad, cos_t, sin_t, h, shepard,
+                      anchors):
+        dim = x.shape[1]
+        inv_h = 1.0 / h
+        xb = np.empty(dim)
+        xa = np.empty((2, dim))
+        da = np.empty(2)
+        gb = np.empty(dim)
+        for t in range(walls.size):
+            g = walls[t]
+            wsum = 0.0
+            dsum = 0.0
+            cb = 0.0
+            xb[:] = 0.0
+            xa[:, :] = 0.0
+            da[:] = 0.0
+            gb[:] = 0.0
+            for k in range(nbr_start[t], nbr_start[t + 1]):
+                j = nbr[k]
+                r2 = 0.0
+                d2 = 0.0
+                for a in range(dim):
+                    r2 += (x[g, a] - x[j, a]) ** 2
+                    d2 += grad[j, a] * grad[j, a]
+                w = shape(math.sqrt(r2) * inv_h, kernel_id) / nd[j]
+                wsum += w
+                cb += w * colour[j]
+                delta = math.sqrt(d2) if w > 0.0 else 0.0
+                dsum += delta
+                side = 1 if colour[j] > 0.5 else 0
+                da[side] += delta
+                for a in range(dim):
+                    xb[a] += w * x[j, a]
+                    xa[side, a] += delta * x[j, a]
+                    gb[a] += delta * grad[j, a]
+            anchors[g, 2 * dim] = 0.0
+            if wsum == 0.0:
+                shepard[t] = NO_COLOUR
+                continue
+            shepard[t] = cb / wsum
+            if da[0] == 0.0 or da[1] == 0.0:
+                continue
+            m2 = 0.0
+            for a in range(dim):
+                xb[a] = xb[a] / wsum - x[g, a]  # x' - x_g, along m
+                m2 += xb[a] * xb[a]
+            if m2 == 0.0:
+                continue
+            inv_m = 1.0 / math.sqrt(m2)
+            gm = 0.0
+            for a in range(dim):
+                xb[a] *= inv_m
+                gm += gb[a] * xb[a]
+            t2 = 0.0
+            for a in range(dim):
+                t2 += (gb[a] - gm * xb[a]) ** 2
+            g2 = gm * gm + t2
+            for a in range(dim):
+                anchors[g, a] = 0.5 * (xa[0, a] / da[0] + xa[1, a] / da[1])
+                if t2 > 1e-24 * g2:
+                    anchors[g, dim + a] = (cos_t * xb[a]
+                                           + sin_t * (gb[a] - gm * xb[a]) / math.sqrt(t2))
+                else:  # an interface parallel to the wall keeps its own normal
+                    anchors[g, dim + a] = (1.0 if gm > 0.0 else -1.0) * xb[a]
+            anchors[g, 2 * dim] = 1.0
+    return ghost_anchors
+
+
+@numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+def spread_anchors(walls, nbr_start, nbr, x, anchors, out):
+    """One sweep through the ghost layer (lists of wall neighbours): a wall target without an
+    anchor of its own takes the nearest to it of its neighbours' anchors (flag 2: inherited);
+    reads `anchors`, writes `out` (rows of walls), so that the result does not depend on the
+    order of the sweep or the ranks."""
+    dim = x.shape[1]
+    for t in range(walls.size):
+        g = walls[t]
+        for c in range(2 * dim + 1):
+            out[g, c] = anchors[g, c]
+        if anchors[g, 2 * dim] == 1.0:
+            continue
+        best = math.inf
+        if anchors[g, 2 * dim] > 0.0:
+            best = 0.0
+            for a in range(dim):
+                best += (x[g, a] - anchors[g, a]) ** 2
+        for k in range(nbr_start[t], nbr_start[t + 1]):
+            j = nbr[k]
+            if anchors[j, 2 * dim] == 0.0:
+                continue
+            r2 = 0.0
+            for a in range(dim):
+                r2 += (x[g, a] - anchors[j, a]) ** 2
+            if r2 < best:
+                best = r2
+                for c in range(2 * dim):
+                    out[g, c] = anchors[j, c]
+                out[g, 2 * dim] = 2.0
+
+
+@numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+def colours_from_anchors(walls, x, anchors, shepard, out):
+    """out[t]: the side of its anchor's line (X, n_theta) wall target t lies on (1 = n), or,
+    with no anchor, its Shepard colour rounded (a region of one phase), or NO_COLOUR."""
+    dim = x.shape[1]
+    for t in range(walls.size):
+        g = walls[t]
+        if shepard[t] == NO_COLOUR:
+            out[t] = NO_COLOUR
+        elif anchors[g, 2 * dim] > 0.0:
+            level = 0.0
+            for a in range(dim):
+                level += (x[g, a] - anchors[g, a]) * anchors[g, dim + a]
+            out[t] = 1.0 if level > 0.0 else 0.0
+        else:
+            out[t] = 1.0 if shepard[t] > 0.5 else 0.0
+
+
+@per_kernel
+def add_colour_differences(kernel_id):
+    """out[t] += n_i Σ_j (C_j - C_i) / n_j^2 dW_ij/dr e_ij over the listed neighbours j of
+    target i = targets[t] that have a colour (C_j >= 0) and, if only_walls, are wall ghosts
+    (phase == solid): the difference form of (3.60) for the w/n pair with ghosts coloured."""
+    @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+    def add_colour_differences(targets, nbr_start, nbr, x, nd, colour, phase, solid,
+                               only_walls, h, alpha, out):
+        dim = x.shape[1]
+        inv_h = 1.0 / h
+        norm = alpha / h ** (dim + 2)
+        for t in range(targets.size):
+            i = targets[t]
+            ci = colour[i]
+            if ci < 0.0:
+                continue
+            s0 = s1 = s2 = 0.0
+            for k in range(nbr_start[t], nbr_start[t + 1]):
+                j = nbr[k]
+                if only_walls and phase[j] != solid:
+                    continue
+                cj = colour[j]
+                if cj < 0.0 or cj == ci:
+                    continue
+                d0 = x[i, 0] - x[j, 0]
+                d1 = x[i, 1] - x[j, 1]
+                d2 = x[i, 2] - x[j, 2] if dim == 3 else 0.0
+                w = (cj - ci) / (nd[j] * nd[j]) * norm * shape_derivative_over_q(
+                    math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h, kernel_id)
+                s0 += w * d0
+                s1 += w * d1
+                s2 += w * d2
+            out[t, 0] += nd[i] * s0
+            out[t, 1] += nd[i] * s1
+            if dim == 3:
+                out[t, 2] += nd[i] * s2
+    return add_colour_differences
+
+
+@numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
+def band_stress(grad, rows, sigma, out):
+    """(3.61) of one interface: out[rows[t]] = sigma (delta I - g g^T / delta), g = grad[t],
+    packed symmetric as surface_stress.interfacial_stress."""
+    dim = grad.shape[1]
+    for t in range(grad.shape[0]):
+        i = rows[t]
+        for c in range(out.shape[1]):
+            out[i, c] = 0.0
+        g0, g1 = grad[t, 0], grad[t, 1]
+        g2 = grad[t, 2] if dim == 3 else 0.0
+        delta = math.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
+        if delta == 0.0:
+            continue
+        f = sigma / delta
+        if dim == 2:
+            out[i, 0] = f * (delta * delta - g0 * g0)
+            out[i, 1] = -f * g0 * g1
+            out[i, 2] = f * (delta * delta - g1 * g1)
+        else:
+            out[i, 0] = f * (delta * delta - g0 * g0)
+            out[i, 1] = -f * g0 * g1
+            out[i, 2] = -f * g0 * g2
+            out[i, 3] = f * (delta * delta - g1 * g1)
+            out[i, 4] = -f * g1 * g2
+            out[i, 5] = f * (delta * delta - g2 * g2)
+
+
+def young_angle(tension: np.ndarray, wetting: int, non_wetting: int, solid: int) -> float:
+    """theta [rad] from Young's equation (2.86): cos theta = (sigma_ns - sigma_ws) / sigma_wn."""
+    c = (tension[non_wetting, solid] - tension[wetting, solid]) / tension[wetting, non_wetting]
+    if not -1.0 <= c <= 1.0:
+        raise ValueError(f"Young's equation (2.86) has no angle for (sigma_ns - sigma_ws) / "
+                         f"sigma_wn = {c:g}: the tensions must satisfy |sigma_ns - sigma_ws| "
+                         f"<= sigma_wn")
+    return math.acos(c)
+
+
+class GhostColourStress:
+    """The w/n interfacial stress (3.61) of fluid and wall ghosts with the ghosts coloured
+    at Young's angle (module docstring), for one run's loops. `lists` has the attributes of a
+    Neighbourhood that this reads (n_rows, phases, fluid_t, fluid_starts, nbr, wall_t,
+    wall_starts, wall_wall_start, wall_wall); `refresh(*columns)` fills the halo rows of
+    row arrays (a no-op where there is no halo)."""
+
+    def __init__(self, key: LoopKey, sigma_wn: float, theta: float, h: float, alpha: float,
+                 solid: int) -> None:
+        self.sigma = sigma_wn
+        self.cos_t, self.sin_t = math.cos(theta), math.sin(theta)
+        self.h, self.alpha, self.solid = h, alpha, solid
+        self._anchors = ghost_anchors.specialised(key)
+        self._differences = add_colour_differences.specialised(key)
+        # sweeps through the ghost layer: the band continued at theta reaches
+        # k h |cot theta| along the wall from where the interface meets it
+        self.sweeps = int(math.ceil(abs(self.cos_t) / max(self.sin_t, 1e-3))) + 1
+
+    def __call__(self, lists, xs: np.ndarray, nds: np.ndarray, g_wn: np.ndarray,
+                 refresh: Callable[..., None]) -> np.ndarray:
+        """Stress rows (n_rows, 3 or 6), owned rows filled, halo rows not refreshed; g_wn,
+        the fluid targets' w/n colour gradients without the ghosts, gets the ghosts' part
+        added in place."""
+        dim = xs.shape[1]
+        h, alpha, solid = self.h, self.alpha, self.solid
+        grad_rows = np.zeros((lists.n_rows, dim))
+        grad_rows[lists.fluid_t] = g_wn
+        refresh(grad_rows)
+        colour = np.where(lists.phases == solid, NO_COLOUR, lists.phases.astype(float))
+        walls = lists.wall_t
+        shepard = np.empty(walls.size)
+        anchors = np.zeros((lists.n_rows, 2 * dim + 1))
+        self._anchors(walls, lists.wall_starts, lists.nbr, xs, nds, colour, grad_rows,
+                      self.cos_t, self.sin_t, h, shepard, anchors)
+        spread = anchors.copy()
+        for _ in range(self.sweeps):
+            refresh(anchors)
+            spread_anchors(walls, lists.wall_wall_start, lists.wall_wall, xs, anchors, spread)
+            anchors, spread = spread, anchors
+        ghosts = np.empty(walls.size)
+        colours_from_anchors(walls, xs, anchors, shepard, ghosts)
+        colour[walls] = ghosts
+        refresh(colour)
+        self._differences(lists.fluid_t, lists.fluid_starts, lists.nbr, xs, nds, colour,
+                          lists.phases, solid, True, h, alpha, g_wn)
+        g_walls = np.zeros((lists.wall_t.size, dim))
+        self._differences(lists.wall_t, lists.wall_starts, lists.nbr, xs, nds, colour,
+                          lists.phases, solid, False, h, alpha, g_walls)
+        self._differences(lists.wall_t, lists.wall_wall_start, lists.wall_wall, xs, nds,
+                          colour, lists.phases, solid, False, h, alpha, g_walls)
+        stress = np.zeros((lists.n_rows, 3 if dim == 2 else 6))
+        band_stress(g_wn, lists.fluid_t, self.sigma, stress)
+        band_stress(g_walls, lists.wall_t, self.sigma, stress)
+        return stress
