@@ -266,6 +266,9 @@ def _check_phases(data: dict[str, dict[str, Any]], source: str) -> None:
                               f"need a second fluid; set [non_wetting] density and viscosity, "
                               f"or remove [tension]")
         return
+    if ten["colour_gradient"] is None:
+        ten["colour_gradient"] = ("difference" if ten["wetting"] == "ghost_colour"
+                                  else "symmetric")
     if ten["contact_angle"] is not None:
         ns = ten["ws"] + ten["wn"] * math.cos(math.radians(ten["contact_angle"]))
         if ten["ns"] is not None and not math.isclose(ten["ns"], max(ns, 0.0), rel_tol=1e-12,

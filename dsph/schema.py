@@ -111,12 +111,15 @@ CORE_SCHEMA: dict[str, dict[str, Key]] = {
                              "cos(theta) by Young's equation (2.86)", optional=True,
                              check=lambda v: None if 0 <= v <= 180
                              else "must lie in [0, 180] degrees"),
-        "colour_gradient": Key("str", "symmetric", "form of the phase-indicator gradient: "
+        "colour_gradient": Key("str", None, "form of the phase-indicator gradient: "
                                "symmetric, (3.60) as printed, which also gives bulk "
                                "particles of the phase with C = 1 the discrete gradient of a "
-                               "constant (nonzero on disordered particles); or difference, "
-                               "which leaves that term out (zero away from the interfaces, "
-                               "the same on a lattice)", choices=("symmetric", "difference")),
+                               "constant (nonzero on disordered particles and where walls "
+                               "cut the support); or difference, which leaves that term out "
+                               "(zero away from the interfaces, the same on a lattice); "
+                               "default symmetric with wetting = interface_stresses, "
+                               "difference with ghost_colour", optional=True,
+                               choices=("symmetric", "difference")),
         "wetting": Key("str", "interface_stresses", "how the solid sets the contact angle: "
                        "interface_stresses, the thesis' w/s and n/s interfacial stresses "
                        "(3.61) on fluid and wall ghosts; or ghost_colour, the w/n interface "

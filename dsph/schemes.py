@@ -119,7 +119,7 @@ class InterfacialForces:
         if self.ghost_colour:
             self._ghost_colour_stress = wetting.GhostColourStress(
                 key, float(num.tension[0, 1]), wetting.young_angle(num.tension, 0, 1, num.solid),
-                num.h, num.alpha, num.solid)
+                num.h, num.alpha, num.solid, ramp=num.dx)
 
     def __call__(self, nb: Neighbourhood, xs: np.ndarray, nds: np.ndarray,
                  tension: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -178,7 +178,8 @@ class InterfacialForces:
         phase_f = nb.phases[nb.fluid_t]
         rows_f, other = np.arange(nf), np.where(phase_f == 0, 1, 0)
         g_wn = np.ascontiguousarray(fluid_grad[rows_f, other])
-        stress = self._ghost_colour_stress(nb, xs, nds, g_wn, nb.halo.refresh)
+        near_wall = np.any(fluid_grad[:, num.solid] != 0.0, axis=1)
+        stress = self._ghost_colour_stress(nb, xs, nds, g_wn, near_wall, nb.halo.refresh)
         fluid_grad[rows_f, other] = g_wn
         nb.halo.refresh(stress)
         force = np.empty((nf, num.dim))

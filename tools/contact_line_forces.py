@@ -16,6 +16,10 @@ meets the wall at the geometric angle theta (through w, w below). Two questions:
    equation asks for zero in total; the table gives the tangential force summed per lattice
    column (1 = next to the wall) within the window, in units of sigma_wn.
 
+3. The same with ghost-colour wetting (`[tension] wetting = "ghost_colour"`,
+   dsph/physics/wetting.py): the w/n interface alone, continued into the ghosts at Young's
+   angle; and the whole window's pull when the interface stands 10 degrees off it.
+
 Straight interfaces at theta != 90 degrees are lattice staircases, so sums at those angles
 carry a few 0.01 sigma of noise from where the staircase meets the window's edge.
 """
@@ -57,6 +61,24 @@ def forces(kernel: str, theta: float, sigma_wn: float, sigma_ns: float, sigma_ws
     return lat, phase[lat.inner], force
 
 
+def ghost_colour_forces(kernel: str, phi: float, theta: float
+                        ) -> tuple[Lattice, np.ndarray, np.ndarray]:
+    """Lattice, phases of its `inner` particles and their interfacial forces with the ghosts
+    coloured at Young's angle theta, the interface at phi, reduced (3.63) at the fluid."""
+    lat = Lattice(kernel, SIDE, DX)
+    x = lat.x
+    phase = np.where(x[:, 0] < WALL_X, S, W).astype(np.int64)
+    t = math.radians(phi)
+    above = x[:, 1] > -(x[:, 0] - WALL_X) * math.cos(t) / math.sin(t)
+    phase[(phase != S) & above] = N
+    _, force = lat.ghost_colour_interfaces(phase, 1.0, math.radians(theta))
+    inner = phase[lat.inner]
+    wall_normal = np.zeros((lat.inner.size, 3, 2))
+    wall_normal[:, S, 0] = np.where(x[lat.inner, 0] - WALL_X < lat.cut, -1.0, 0.0)
+    ss.reduce_at_solid(force, wall_normal, inner, S)
+    return lat, inner, force
+
+
 def in_window(lat: Lattice, radius: float) -> np.ndarray:
     x = lat.x[lat.inner]
     return np.hypot(x[:, 0] - WALL_X, x[:, 1]) < radius
@@ -83,6 +105,22 @@ def column_sums(kernel: str, theta: float, columns: int = 6, window: float = 5.0
     return sums, float(f[sel, 1].sum())
 
 
+def ghost_colour_column_sums(kernel: str, theta: float, columns: int = 6, window: float = 5.0
+                             ) -> tuple[list[float], float, float, float]:
+    """Per-column sums at Young's angle, their total, and the window's total pull with the
+    interface at theta - 10 and theta + 10 degrees."""
+    lat, phase, f = ghost_colour_forces(kernel, theta, theta)
+    x = lat.x[lat.inner]
+    sel = in_window(lat, window * lat.cut) & (phase != S)
+    col = np.floor((x[:, 0] - WALL_X) / DX).astype(int)
+    sums = [float(f[sel & (col == c), 1].sum()) for c in range(columns)]
+    off = []
+    for phi in (theta - 10.0, theta + 10.0):
+        lat, phase, f = ghost_colour_forces(kernel, phi, theta)
+        off.append(float(f[in_window(lat, window * lat.cut) & (phase != S), 1].sum()))
+    return sums, float(sum(sums)), off[0], off[1]
+
+
 def report(kernel: str) -> str:
     spec = kernel_spec(kernel)
     lines = [f"Kernel {kernel}, lattice {SIDE} x {SIDE}, k h = "
@@ -100,6 +138,16 @@ def report(kernel: str) -> str:
         sums, total = column_sums(kernel, theta)
         lines.append(f"| {theta:g} | " + " | ".join(f"{s:+.3f}" for s in sums)
                      + f" | {total:+.3f} |")
+    lines += ["", "3. Ghost-colour wetting: tangential force per fluid column at Young's angle "
+              "(units sigma_wn, window 5 k h), and the whole window's pull with the interface "
+              "10 degrees below / above Young's angle:", "",
+              "| theta | col 1 | col 2 | col 3 | col 4 | col 5 | col 6 | cols 1-6 | "
+              "window at theta - 10 | window at theta + 10 |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+    for theta in (15.0, 30.0, 45.0, 60.0, 90.0, 120.0, 150.0):
+        sums, total, below, above = ghost_colour_column_sums(kernel, theta)
+        lines.append(f"| {theta:g} | " + " | ".join(f"{s:+.3f}" for s in sums)
+                     + f" | {total:+.3f} | {below:+.3f} | {above:+.3f} |")
     return "\n".join(lines) + "\n"
 
 

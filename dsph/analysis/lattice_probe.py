@@ -65,7 +65,8 @@ class Lattice:
         return grad, force
 
     def ghost_colour_interfaces(self, phase: np.ndarray, sigma_wn: float, theta: float,
-                                solid: int = 2) -> tuple[np.ndarray, np.ndarray]:
+                                solid: int = 2, ramp: float = 0.0
+                                ) -> tuple[np.ndarray, np.ndarray]:
         """physics/wetting.py on the lattice: particles of phase `solid` are wall ghosts,
         coloured at Young's angle theta [rad]; w/n colour gradients at the `mid` fluid (with
         the ghosts), interfacial forces (3.62) at `inner` (not reduced by (3.63))."""
@@ -93,7 +94,8 @@ class Lattice:
         other = np.where(phase[fluid_t] == 0, 1, 0)
         g_wn = np.ascontiguousarray(grad[np.arange(fluid_t.size), other])
         stress = wetting.GhostColourStress(self.loop_key, sigma_wn, theta, self.h, self.alpha,
-                                           solid)(lists, self.x, self.nd, g_wn,
+                                           solid, ramp)(lists, self.x, self.nd, g_wn,
+                                                  np.zeros(0, dtype=bool),
                                                   lambda *columns: None)
         start, nbr = self.lists(self.inner)
         force = np.zeros((self.inner.size, 2))

@@ -36,9 +36,17 @@ from collections.abc import Callable
 import numba
 import numpy as np
 
-from dsph.physics.kernels import FASTMATH, LoopKey, per_kernel, shape, shape_derivative_over_q
+from dsph.physics.kernels import (
+    FASTMATH,
+    KERNELS,
+    LoopKey,
+    per_kernel,
+    shape,
+    shape_derivative_over_q,
+)
 
 NO_COLOUR = -1.0  # a ghost with no fluid neighbour: left out of the colour sums
+_EVERY = np.zeros(0, dtype=np.bool_)  # no target mask
 
 
 @per_kernel
@@ -50,8 +58,8 @@ def ghost_anchors(kernel_id):
     the wall normal into the fluid (x' the Shepard centroid), t the unit part along the wall
     of Σ δ_j grad_j. anchors[g] = [X, n_theta, 1] (row g = walls[t]), else [.., 0]."""
     @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
-    def ghost_anchors(walls, nbr_start, nbr, x, nd, colour, grad, cos_t, sin_t, h, shepard,
-                      anchors):
+    def ghost_anchors(walls, nbr_start, nbr, x, nd, colour, grad, cos_t, sin_t, h, cut,
+                      shepard, anchors):
         dim = x.shape[1]
         inv_h = 1.0 / h
         xb = np.empty(dim)
@@ -77,7 +85,11 @@ def ghost_anchors(kernel_id):
                 w = shape(math.sqrt(r2) * inv_h, kernel_id) / nd[j]
                 wsum += w
                 cb += w * colour[j]
-                delta = math.sqrt(d2) if w > 0.0 else 0.0
+                # tapered to zero at the support's edge: the anchor moves continuously as
+                # interface particles enter and leave the ghost's reach
+                q = math.sqrt(r2) / cut
+                e = min(max((1.0 - q) * 5.0, 0.0), 1.0)  # 1 inside 0.8 of the support
+                delta = math.sqrt(d2) * e * e * (3.0 - 2.0 * e)
                 dsum += delta
                 side = 1 if colour[j] > 0.5 else 0
                 da[side] += delta
@@ -151,9 +163,10 @@ def spread_anchors(walls, nbr_start, nbr, x, anchors, out):
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
-def colours_from_anchors(walls, x, anchors, shepard, out):
-    """out[t]: the side of its anchor's line (X, n_theta) wall target t lies on (1 = n), or,
-    with no anchor, its Shepard colour rounded (a region of one phase), or NO_COLOUR."""
+def colours_from_anchors(walls, x, anchors, shepard, ramp, out):
+    """out[t]: the side of its anchor's line (X, n_theta) wall target t lies on (1 = n), a
+    linear ramp over the signed distance from -ramp/2 to ramp/2 (ramp 0: a step), or, with no
+    anchor, its Shepard colour rounded (a region of one phase), or NO_COLOUR."""
     dim = x.shape[1]
     for t in range(walls.size):
         g = walls[t]
@@ -163,7 +176,10 @@ def colours_from_anchors(walls, x, anchors, shepard, out):
             level = 0.0
             for a in range(dim):
                 level += (x[g, a] - anchors[g, a]) * anchors[g, dim + a]
-            out[t] = 1.0 if level > 0.0 else 0.0
+            if ramp > 0.0:
+                out[t] = min(max(0.5 + level / ramp, 0.0), 1.0)
+            else:
+                out[t] = 1.0 if level > 0.0 else 0.0
         else:
             out[t] = 1.0 if shepard[t] > 0.5 else 0.0
 
@@ -172,17 +188,19 @@ def colours_from_anchors(walls, x, anchors, shepard, out):
 def add_colour_differences(kernel_id):
     """out[t] += n_i Σ_j (C_j - C_i) / n_j^2 dW_ij/dr e_ij over the listed neighbours j of
     target i = targets[t] that have a colour (C_j >= 0) and, if only_walls, are wall ghosts
-    (phase == solid): the difference form of (3.60) for the w/n pair with ghosts coloured."""
+    (phase == solid): the difference form of (3.60) for the w/n pair with ghosts coloured.
+    Targets with active[t] false are skipped (an empty `active`: none is)."""
     @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
     def add_colour_differences(targets, nbr_start, nbr, x, nd, colour, phase, solid,
-                               only_walls, h, alpha, out):
+                               only_walls, active, h, alpha, out):
         dim = x.shape[1]
         inv_h = 1.0 / h
         norm = alpha / h ** (dim + 2)
+        every = active.size == 0
         for t in range(targets.size):
             i = targets[t]
             ci = colour[i]
-            if ci < 0.0:
+            if ci < 0.0 or not (every or active[t]):
                 continue
             s0 = s1 = s2 = 0.0
             for k in range(nbr_start[t], nbr_start[t + 1]):
@@ -253,8 +271,10 @@ class GhostColourStress:
     row arrays (a no-op where there is no halo)."""
 
     def __init__(self, key: LoopKey, sigma_wn: float, theta: float, h: float, alpha: float,
-                 solid: int) -> None:
+                 solid: int, ramp: float = 0.0) -> None:
+        self.cut = next(k.support for k in KERNELS.values() if k.kernel_id == key.kernel_id) * h
         self.sigma = sigma_wn
+        self.ramp = ramp
         self.cos_t, self.sin_t = math.cos(theta), math.sin(theta)
         self.h, self.alpha, self.solid = h, alpha, solid
         self._anchors = ghost_anchors.specialised(key)
@@ -264,10 +284,10 @@ class GhostColourStress:
         self.sweeps = int(math.ceil(abs(self.cos_t) / max(self.sin_t, 1e-3))) + 1
 
     def __call__(self, lists, xs: np.ndarray, nds: np.ndarray, g_wn: np.ndarray,
-                 refresh: Callable[..., None]) -> np.ndarray:
+                 near_wall: np.ndarray, refresh: Callable[..., None]) -> np.ndarray:
         """Stress rows (n_rows, 3 or 6), owned rows filled, halo rows not refreshed; g_wn,
         the fluid targets' w/n colour gradients without the ghosts, gets the ghosts' part
-        added in place."""
+        added in place for the targets near_wall marks (those with ghosts in reach)."""
         dim = xs.shape[1]
         h, alpha, solid = self.h, self.alpha, self.solid
         grad_rows = np.zeros((lists.n_rows, dim))
@@ -278,23 +298,23 @@ class GhostColourStress:
         shepard = np.empty(walls.size)
         anchors = np.zeros((lists.n_rows, 2 * dim + 1))
         self._anchors(walls, lists.wall_starts, lists.nbr, xs, nds, colour, grad_rows,
-                      self.cos_t, self.sin_t, h, shepard, anchors)
+                      self.cos_t, self.sin_t, h, self.cut, shepard, anchors)
         spread = anchors.copy()
         for _ in range(self.sweeps):
             refresh(anchors)
             spread_anchors(walls, lists.wall_wall_start, lists.wall_wall, xs, anchors, spread)
             anchors, spread = spread, anchors
         ghosts = np.empty(walls.size)
-        colours_from_anchors(walls, xs, anchors, shepard, ghosts)
+        colours_from_anchors(walls, xs, anchors, shepard, self.ramp, ghosts)
         colour[walls] = ghosts
         refresh(colour)
         self._differences(lists.fluid_t, lists.fluid_starts, lists.nbr, xs, nds, colour,
-                          lists.phases, solid, True, h, alpha, g_wn)
+                          lists.phases, solid, True, near_wall, h, alpha, g_wn)
         g_walls = np.zeros((lists.wall_t.size, dim))
-        self._differences(lists.wall_t, lists.wall_starts, lists.nbr, xs, nds, colour,
-                          lists.phases, solid, False, h, alpha, g_walls)
-        self._differences(lists.wall_t, lists.wall_wall_start, lists.wall_wall, xs, nds,
-                          colour, lists.phases, solid, False, h, alpha, g_walls)
+        for start, nbr in ((lists.wall_starts, lists.nbr),
+                           (lists.wall_wall_start, lists.wall_wall)):
+            self._differences(lists.wall_t, start, nbr, xs, nds, colour, lists.phases, solid,
+                              False, _EVERY, h, alpha, g_walls)
         stress = np.zeros((lists.n_rows, 3 if dim == 2 else 6))
         band_stress(g_wn, lists.fluid_t, self.sigma, stress)
         band_stress(g_walls, lists.wall_t, self.sigma, stress)

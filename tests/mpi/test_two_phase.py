@@ -32,6 +32,10 @@ CASES = {
     # slabs along x cut the plates, both contact lines' reduction (3.63) and the meniscus
     "capillary_rise": ("capillary_rise.toml", ["capillary_rise.resolution=8",
                                                "capillary_rise.gap_fill=2.0"], 150),
+    # the ghosts' colours and anchors (physics/wetting.py) cross the slab faces in the halos
+    "capillary_rise_ghost_colour": ("capillary_rise.toml", [
+        "capillary_rise.resolution=8", "capillary_rise.gap_fill=2.0",
+        "tension.wetting=\"ghost_colour\""], 150),
     # density ratio 1000, the field (4.10) moving the droplet across the slab face
     "oscillating": ("oscillating_droplet.toml", ["droplet.resolution=8", "droplet.box=3.0"],
                     150),
