@@ -64,6 +64,7 @@ BUILDERS = Builders({
     "droplet": "dsph.cases.droplet:Droplet",
     "layered_flow": "dsph.cases.layered_flow:LayeredFlow",
     "capillary_rise": "dsph.cases.capillary_rise:CapillaryRise",
+    "sessile_droplet": "dsph.cases.sessile_droplet:SessileDroplet",
 })
 
 

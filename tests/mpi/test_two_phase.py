@@ -32,6 +32,10 @@ CASES = {
     # slabs along x cut the plates, both contact lines' reduction (3.63) and the meniscus
     "capillary_rise": ("capillary_rise.toml", ["capillary_rise.resolution=8",
                                                "capillary_rise.gap_fill=2.0"], 150),
+    # the sessile drop is cut through its axis by the slab face x = 1.75 R0, a contact line
+    # on each side of it; the periodic face x = 0 joins the two halves of the box again
+    "sessile": ("sessile_droplet.toml", ["sessile_droplet.resolution=8",
+                                         "sessile_droplet.width=3.5"], 150),
     # density ratio 1000, the field (4.10) moving the droplet across the slab face
     "oscillating": ("oscillating_droplet.toml", ["droplet.resolution=8", "droplet.box=3.0"],
                     150),
