@@ -4,8 +4,8 @@ runs runs/sessile_droplet.toml for each (issue 19).
     .venv/bin/python tools/contact_angle.py OUTDIR [--snapshot N|last] [--average K]
         [--cut KH] [--band A B] [--radius KH] [--method colour|pairs]
     .venv/bin/python tools/contact_angle.py --angles 15 30 45 60 90 120 150 [--resolution 20]
-        [--dim 2] [--drop n|w] [--jobs 1] [--out DIR] [--set KEY=VALUE ...]
-    .venv/bin/python tools/contact_angle.py --status [--out DIR]
+        [--dim 2] [--drop n|w] [--jobs 1] [--out DIR] [--set KEY=VALUE ...] [--average K]
+    .venv/bin/python tools/contact_angle.py --status [--out DIR] [--average K]
 
 OUTDIR mode measures one run (a `sessile_droplet` output directory) at its snapshot of step N
 (default the last), with dsph/analysis/contact_angle.py: theta from the circle (2D) / sphere
@@ -21,7 +21,8 @@ The sweep runs one point per angle in OUT/theta<angle>_<drop> (completed points 
 again). The drop is n below 90 degrees and at 90, w above (unless --drop is given), so that it
 shows 90 ... 180 degrees inside and is never a thin film; above 90 degrees sigma_ws = -sigma_wn
 cos theta and sigma_ns = 0 (Young's (2.86) needs sigma_ns >= 0; the case file's ws = 0 is
-kept below 90). Results: OUT/sessile_droplet.csv and .md (each point's last snapshot).
+kept below 90). Results: OUT/sessile_droplet.csv and .md (each point's last snapshot, or the
+mean of its last K with --average K; the measurement options apply too).
 `--status` runs nothing: one line per OUT/theta*/ as it stands, from its newest snapshot.
 """
 
@@ -177,17 +178,25 @@ def point_dir(out: Path, theta: float, drop: str) -> Path:
     return out / f"theta{theta:g}_{drop}"
 
 
+def measure_options(args) -> dict:
+    """The measurement's command-line options (units of k h) as measure_snapshot takes them."""
+    return {"cut": args.cut, "radius": args.radius, "method": args.method,
+            "band": None if args.band is None else tuple(args.band)}
+
+
 def run_point(theta: float, args) -> dict:
     drop, sets = point_sets(theta, args)
     where = study.run_point(CASE, sets, point_dir(args.out, theta, drop))
-    r = measure_run(where)
+    r = measure_run(where, "last", args.average, **measure_options(args))
     summary = json.loads((where / "summary.json").read_text())
     return table_row(theta, r, summary)
 
 
 def table_row(theta: float, r: dict, summary: dict) -> dict:
     return {"theta": theta, "drop": r["drop"], "theta_circle": r["theta_circle"],
-            "theta_contact_line": r["theta_contact_line"],
+            "theta_contact_line": r["theta_contact_line"], "snapshots": r["snapshots"],
+            "theta_circle_std": r["theta_circle_std"],
+            "theta_contact_line_std": r["theta_contact_line_std"],
             "error_circle": r["theta_circle"] - theta,
             "error_contact_line": r["theta_contact_line"] - theta,
             "cl_max_speed": r["cl_max_speed"], "cl_rms_speed": r["cl_rms_speed"],
@@ -198,6 +207,11 @@ def table_row(theta: float, r: dict, summary: dict) -> dict:
             "time": r["time"], "resolution": r["resolution"], "dim": r["dim"]}
 
 
+def _spread(r: dict, key: str) -> str:
+    """ +- the standard deviation over the snapshots averaged, if more than one."""
+    return f" +- {r[f'{key}_std']:.2f}" if r.get("snapshots", 1) > 1 else ""
+
+
 def table(rows: list[dict]) -> str:
     lines = ["| theta | drop | theta (circle) | error | theta (contact line) | error | "
              "CL max\\|u\\| [m/s] | CL rms\\|u\\| [m/s] | max\\|u\\| elsewhere | KE / peak | "
@@ -206,8 +220,9 @@ def table(rows: list[dict]) -> str:
     for r in rows:
         wall = r["wall_seconds"]
         lines.append(
-            f"| {r['theta']:g} | {r['drop']} | {r['theta_circle']:.2f} | "
-            f"{r['error_circle']:+.2f} | {r['theta_contact_line']:.2f} | "
+            f"| {r['theta']:g} | {r['drop']} | "
+            f"{r['theta_circle']:.2f}{_spread(r, 'theta_circle')} | {r['error_circle']:+.2f} | "
+            f"{r['theta_contact_line']:.2f}{_spread(r, 'theta_contact_line')} | "
             f"{r['error_contact_line']:+.2f} | {r['cl_max_speed']:.2e} | "
             f"{r['cl_rms_speed']:.2e} | {r['far_max_speed']:.2e} | "
             f"{r['kinetic_energy_ratio']:.1e} | {'yes' if r['equilibrium'] else 'no'} | "
@@ -216,14 +231,14 @@ def table(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def status(out: Path) -> str:
-    """One line per OUT/theta*/ with a snapshot: its newest snapshot measured, finished or
+def status(out: Path, average: int = 1, **options) -> str:
+    """One line per OUT/theta*/ with a snapshot: its newest snapshot(s) measured, finished or
     not (time, angles, currents, kinetic energy against its peak so far)."""
     rows = []
     for where in sorted(out.glob("theta*_*"), key=lambda p: float(p.name[5:].split("_")[0])):
         if not (where / "case.toml").exists() or not snapshots(where):
             continue
-        r = measure_run(where)
+        r = measure_run(where, "last", average, **options)
         summary = (json.loads((where / "summary.json").read_text())
                    if (where / "summary.json").exists() else {})
         row = table_row(r["contact_angle"], r, summary)
@@ -262,12 +277,11 @@ def main() -> int:
                     help="run nothing; measure every OUT/theta*/ as it stands")
     args = ap.parse_args()
     if args.status:
-        print(status(args.out), end="")
+        print(status(args.out, args.average, **measure_options(args)), end="")
         return 0
     if args.outdir is not None:
-        options = {"cut": args.cut, "radius": args.radius, "method": args.method,
-                   "band": None if args.band is None else tuple(args.band)}
-        print(report(measure_run(args.outdir, args.snapshot, args.average, **options)))
+        print(report(measure_run(args.outdir, args.snapshot, args.average,
+                                 **measure_options(args))))
         return 0
     if not args.angles:
         ap.error("give OUTDIR to measure a run, --angles to run a sweep, or --status")
