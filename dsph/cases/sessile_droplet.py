@@ -112,7 +112,9 @@ class SessileDroplet(Case):
                     "180 - theta", choices=("n", "w")),
         "shape": Key("str", "half_disc", "initial shape: half_disc (half-sphere in 3D) of "
                      "radius R0 centred on the wall, or square (cube) of the same area (volume) "
-                     "standing on the wall", choices=("half_disc", "square")),
+                     "standing on the wall, or cap: the circular segment (spherical cap) of "
+                     "that area (volume) at Young's angle, the equilibrium the run should "
+                     "keep", choices=("half_disc", "square", "cap")),
         "radius": Key("float", 1e-3, "radius R0 [m] of the initial half-disc (half-sphere); "
                       "also L_ref of (3.68)", check=positive),
         "resolution": Key("int", 20, "R0 / dx", check=at_least(4)),
@@ -205,6 +207,10 @@ class SessileDroplet(Case):
         y = x[:, 1] - WALL_SURFACE
         if self.params["shape"] == "square":
             return np.all(np.abs(h) < 0.5 * self.side, axis=1) & (y < self.side)
+        if self.params["shape"] == "cap":
+            a = math.radians(self.alpha)
+            r = cap_radius(a, half_volume(self.R0, self.dim), self.dim)
+            return np.sum(h**2, axis=1) + (y + r * math.cos(a)) ** 2 < r**2
         return np.sum(h**2, axis=1) + y**2 < self.R0**2
 
     def build(self, rank: int, slab: tuple[float, float], axis: int) -> InitialParticles:
