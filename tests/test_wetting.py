@@ -110,3 +110,21 @@ def test_youngs_angle_from_the_tensions_and_its_bounds():
     bad = ss.tension_matrix(2, {(W, N): 1.0, (N, S): 1.5})
     with pytest.raises(ValueError, match="Young's equation"):
         wetting.young_angle(bad, W, N, S)
+
+
+def test_an_anchor_spreads_only_within_the_reach_of_its_continued_band():
+    """Ghosts in a row 1 apart; the first carries an anchor at its own position: sweeps pass
+    it along to the ghosts closer than the reach (k h / sin theta in a run), not beyond,
+    e.g. through a thin plate to the plate's other face."""
+    x = np.column_stack([np.arange(8.0), np.zeros(8)])
+    anchors = np.zeros((8, 5))
+    anchors[0] = [0.0, 0.0, 1.0, 0.0, 1.0]
+    nbr = np.array([1, 0, 2, 1, 3, 2, 4, 3, 5, 4, 6, 5, 7, 6], dtype=np.int64)
+    start = np.array([0, 1, 3, 5, 7, 9, 11, 13, 14], dtype=np.int64)
+    walls = np.arange(8)
+    out = anchors.copy()
+    for _ in range(8):
+        wetting.spread_anchors(walls, start, nbr, x, anchors, 3.5, out)
+        anchors, out = out, anchors
+    assert anchors[:4, 4].tolist() == [1.0, 2.0, 2.0, 2.0]
+    assert anchors[4:, 4].tolist() == [0.0] * 4

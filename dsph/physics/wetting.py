@@ -131,11 +131,13 @@ def ghost_anchors(kernel_id):
 
 
 @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
-def spread_anchors(walls, nbr_start, nbr, x, anchors, out):
+def spread_anchors(walls, nbr_start, nbr, x, anchors, reach, out):
     """One sweep through the ghost layer (lists of wall neighbours): a wall target without an
-    anchor of its own takes the nearest to it of its neighbours' anchors (flag 2: inherited);
-    reads `anchors`, writes `out` (rows of walls), so that the result does not depend on the
-    order of the sweep or the ranks."""
+    anchor of its own takes the nearest to it of its neighbours' anchors closer to it than
+    `reach` (flag 2: inherited); reads `anchors`, writes `out` (rows of walls), so that the
+    result does not depend on the order of the sweep or the ranks. The band continued at
+    theta lies within k h / sin(theta) of its anchor: the reach keeps an anchor from
+    spreading further, through a thin solid to its other face."""
     dim = x.shape[1]
     for t in range(walls.size):
         g = walls[t]
@@ -143,7 +145,7 @@ def spread_anchors(walls, nbr_start, nbr, x, anchors, out):
             out[g, c] = anchors[g, c]
         if anchors[g, 2 * dim] == 1.0:
             continue
-        best = math.inf
+        best = reach * reach
         if anchors[g, 2 * dim] > 0.0:
             best = 0.0
             for a in range(dim):
@@ -282,6 +284,7 @@ class GhostColourStress:
         # sweeps through the ghost layer: the band continued at theta reaches
         # k h |cot theta| along the wall from where the interface meets it
         self.sweeps = int(math.ceil(abs(self.cos_t) / max(self.sin_t, 1e-3))) + 1
+        self.reach = 1.1 * self.cut / max(self.sin_t, 1e-3)
 
     def __call__(self, lists, xs: np.ndarray, nds: np.ndarray, g_wn: np.ndarray,
                  near_wall: np.ndarray, refresh: Callable[..., None]) -> np.ndarray:
@@ -302,7 +305,8 @@ class GhostColourStress:
         spread = anchors.copy()
         for _ in range(self.sweeps):
             refresh(anchors)
-            spread_anchors(walls, lists.wall_wall_start, lists.wall_wall, xs, anchors, spread)
+            spread_anchors(walls, lists.wall_wall_start, lists.wall_wall, xs, anchors,
+                           self.reach, spread)
             anchors, spread = spread, anchors
         ghosts = np.empty(walls.size)
         colours_from_anchors(walls, xs, anchors, shepard, self.ramp, ghosts)
