@@ -124,7 +124,8 @@ CORE_SCHEMA: dict[str, dict[str, Key]] = {
                        "interface_stresses, the thesis' w/s and n/s interfacial stresses "
                        "(3.61) on fluid and wall ghosts; or ghost_colour, the w/n interface "
                        "continued into the wall ghosts at Young's angle (2.86) "
-                       "(dsph/physics/wetting.py)", choices=("interface_stresses",
+                       "(dsph/physics/wetting.py; not yet within 2 degrees of Young's at "
+                       "every angle: docs/limitations.md)", choices=("interface_stresses",
                                                               "ghost_colour")),
     },
     "body_force": {

@@ -3,6 +3,7 @@ a straight w/n interface at Young's angle, and the fluid next to the contact lin
 receives Young's balance; an interface at another angle is turned towards Young's."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -128,3 +129,41 @@ def test_an_anchor_spreads_only_within_the_reach_of_its_continued_band():
         anchors, out = out, anchors
     assert anchors[:4, 4].tolist() == [1.0, 2.0, 2.0, 2.0]
     assert anchors[4:, 4].tolist() == [0.0] * 4
+
+
+def sessile_angle(theta: float, drop: str, ws: float) -> float:
+    """Circle-fit angle (through w) of a 2D sessile drop, R0/dx = 12, ghost-colour wetting,
+    after 0.12 s from the half-disc (4,000 steps, 2,400 particles)."""
+    from mpi4py import MPI
+
+    from dsph.analysis.contact_angle import measure
+    from dsph.config import load
+    from dsph.particles import FLUID
+    from dsph.run import setup
+
+    root = Path(__file__).resolve().parents[1]
+    cfg = load(root / "runs/sessile_droplet.toml", [
+        "sessile_droplet.resolution=12", "sessile_droplet.width=5.0",
+        "sessile_droplet.height=2.5", f"sessile_droplet.drop={drop}",
+        f"tension.contact_angle={theta!r}", f"tension.ws={ws!r}",
+        "tension.wetting=ghost_colour", "time.t_end=0.12"])
+    case, sim = setup(MPI.COMM_SELF, cfg)
+    steps = int(round(cfg["time"]["t_end"] / sim.num.dt))
+    for _ in range(steps):
+        sim.advance()
+    P = sim.particles
+    lengths = [sim.domain.length[0], None]
+    found = measure(P.x, P.u, P.phase, P.kind, 0.0, sim.num.dx, sim.num.cutoff,
+                    1 if drop == "n" else 0, lengths=lengths)
+    assert np.any(P.kind == FLUID)
+    return found.theta_circle
+
+
+def test_a_sessile_drop_settles_near_youngs_angle_and_mirrors_between_the_phases():
+    """60 degrees (an n drop, 120 inside) at R0/dx = 12: +4.6 degrees at t = 0.12 s (the
+    thesis' stresses: +6.3; at R0/dx = 20 and 0.4 s: +1.1 and +2.75); a w drop at 120 degrees
+    (the same drop with the phases swapped) shows the supplement to round-off."""
+    n_drop = sessile_angle(60.0, "n", 0.0)
+    assert abs(n_drop - 60.0) < 5.5
+    w_drop = sessile_angle(120.0, "w", 0.005)
+    assert w_drop == pytest.approx(180.0 - n_drop, abs=1e-6)

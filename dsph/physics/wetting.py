@@ -7,15 +7,20 @@ ghosts, which do not move, so the fluid's angle is not Young's
 (docs/validation/contact_line_forces.md). Here the solid enters only through the angle:
 
 - the w/n interface alone carries stress, sigma_wn (I - n n) delta (3.61);
-- every wall ghost g takes a colour C_g in {0 (w), 1 (n)}, the phase it would have if the
-  interface next to it continued straight into the wall at Young's angle theta
-  (cos theta = (sigma_ns - sigma_ws) / sigma_wn, (2.86)): from its fluid neighbours j
-  (V_j = 1/n_j) the Shepard colour C' = Σ C_j W V / Σ W V at their centroid x', the Shepard
-  mean g' of their colour gradients, the wall normal m = (x' - x_g) / |x' - x_g| into the
-  fluid, and the prescribed normal n_theta = cos(theta) m + sin(theta) t, t the unit part of
-  g' along the wall; then C_g = 1 where C' - 1/2 + |g'| n_theta . (x_g - x') > 0 (the linear
-  extrapolation of the colour with the interface at theta, cut at its mid-value). Ghosts
-  with no fluid in reach take no colour and stay out of the sums.
+- every wall ghost g takes the colour (0 = w, 1 = n) it would have if the interface next to
+  it went on straight into the wall at Young's angle theta (cos theta = (sigma_ns -
+  sigma_ws) / sigma_wn, (2.86)). Where the interface meets the wall is read off the fluid: a
+  ghost with w/n interface particles of both phases in reach takes as its anchor the point X
+  midway between the delta-weighted centroids of the two (the two sides of the band) and the
+  normal n_theta = cos(theta) m + sin(theta) t, m the wall normal into the fluid (towards the
+  Shepard centroid of its fluid neighbours), t the direction along the wall of their colour
+  gradients. At Young's angle the band reaches k h |cot theta| along the wall, further than
+  a ghost sees, so anchors are handed on through the ghost layer, each ghost taking the
+  nearest of its ghost neighbours' (ceil(|cot theta|) + 1 sweeps, none further than the
+  band's reach k h / sin theta). A ghost's colour is then the side of its anchor's line,
+  ramped over one dx so that it changes continuously as the line moves; a ghost without an
+  anchor takes the rounded Shepard colour of its fluid neighbours (one phase in reach), one
+  without fluid neighbours none, and stays out of the sums.
 - colour gradients (3.60) in the difference form n_i Σ_j (C_j - C_i) / n_j^2 dW_ij e_ij at
   the fluid include the ghosts' colours, and at the ghosts run over fluid and ghosts, so the
   interface is one band across the wall surface; the stress of the ghosts enters (3.62) as
@@ -51,12 +56,15 @@ _EVERY = np.zeros(0, dtype=np.bool_)  # no target mask
 
 @per_kernel
 def ghost_anchors(kernel_id):
-    """For the wall targets, from their fluid neighbours j (lists of fluid only): the Shepard
-    colour shepard[t] = Σ C_j W V / Σ W V (V_j = 1/n_j), and where w/n interface particles
-    (|grad_j| > 0) are in reach an anchor: the point X = Σ δ_j x_j / Σ δ_j of the interface
-    next to the wall and the normal n_theta = cos(theta) m + sin(theta) t, m = (x' - x_g)/|..|
-    the wall normal into the fluid (x' the Shepard centroid), t the unit part along the wall
-    of Σ δ_j grad_j. anchors[g] = [X, n_theta, 1] (row g = walls[t]), else [.., 0]."""
+    """For the wall targets, from their fluid neighbours j (lists of fluid only, V_j = 1/n_j):
+    the Shepard colour shepard[t] = Σ C_j W V / Σ W V, and where w/n interface particles of
+    both phases are in reach (|grad_j| > 0) an anchor: X midway between the centroids of the w
+    and of the n interface particles, weighted by |grad_j| tapered to zero over the outer
+    fifth of the support (so that X moves continuously as particles enter and leave it), and
+    n_theta = cos(theta) m + sin(theta) t, m the unit vector from the ghost to the Shepard
+    centroid, t the unit part along the wall of Σ |grad_j| grad_j (an interface parallel to
+    the wall keeps its normal). anchors[g] = [X, n_theta, 1] (row g = walls[t]), else
+    anchors[g, 2 dim] = 0."""
     @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
     def ghost_anchors(walls, nbr_start, nbr, x, nd, colour, grad, cos_t, sin_t, h, cut,
                       shepard, anchors):
