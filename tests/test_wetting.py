@@ -26,12 +26,7 @@ def lattice():
 def phases(lat: Lattice, phi: float) -> np.ndarray:
     """Ghosts left of the wall; in the fluid a straight interface through the wall surface
     at y = 0 making the angle phi [deg] with the wall, measured in w (w below)."""
-    x = lat.x
-    phase = np.where(x[:, 0] < WALL_X, S, W).astype(np.int64)
-    t = math.radians(phi)
-    above = x[:, 1] > -(x[:, 0] - WALL_X) * math.cos(t) / math.sin(t)
-    phase[(phase != S) & above] = N
-    return phase
+    return lat.contact_line(WALL_X, phi, S)
 
 
 def ghost_colours_and_forces(lat, phi, theta, monkeypatch):

@@ -48,11 +48,7 @@ def forces(kernel: str, theta: float, sigma_wn: float, sigma_ns: float, sigma_ws
     """Lattice, phases of its `inner` particles and their interfacial forces (3.62), reduced
     (3.63) at the fluid."""
     lat = Lattice(kernel, SIDE, DX)
-    x = lat.x
-    phase = np.where(x[:, 0] < WALL_X, S, W).astype(np.int64)
-    t = math.radians(theta)
-    above = x[:, 1] > -(x[:, 0] - WALL_X) * math.cos(t) / math.sin(t)
-    phase[(phase != S) & above] = N
+    phase = lat.contact_line(WALL_X, theta, S)
     sigma = ss.tension_matrix(2, {(W, N): sigma_wn, (N, S): sigma_ns, (W, S): sigma_ws})
     grad_mid, force = lat.interfaces(phase, sigma)
     row = {int(i): k for k, i in enumerate(lat.mid)}
@@ -66,15 +62,11 @@ def ghost_colour_forces(kernel: str, phi: float, theta: float
     """Lattice, phases of its `inner` particles and their interfacial forces with the ghosts
     coloured at Young's angle theta, the interface at phi, reduced (3.63) at the fluid."""
     lat = Lattice(kernel, SIDE, DX)
-    x = lat.x
-    phase = np.where(x[:, 0] < WALL_X, S, W).astype(np.int64)
-    t = math.radians(phi)
-    above = x[:, 1] > -(x[:, 0] - WALL_X) * math.cos(t) / math.sin(t)
-    phase[(phase != S) & above] = N
+    phase = lat.contact_line(WALL_X, phi, S)
     _, force = lat.ghost_colour_interfaces(phase, 1.0, math.radians(theta))
     inner = phase[lat.inner]
     wall_normal = np.zeros((lat.inner.size, 3, 2))
-    wall_normal[:, S, 0] = np.where(x[lat.inner, 0] - WALL_X < lat.cut, -1.0, 0.0)
+    wall_normal[:, S, 0] = np.where(lat.x[lat.inner, 0] - WALL_X < lat.cut, -1.0, 0.0)
     ss.reduce_at_solid(force, wall_normal, inner, S)
     return lat, inner, force
 

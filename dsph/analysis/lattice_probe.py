@@ -39,6 +39,17 @@ class Lattice:
                                                        self.h, self.alpha)[0]
         self.nd = np.full(len(self.x), n0)
 
+    def contact_line(self, wall_x: float, phi: float, solid: int = 2) -> np.ndarray:
+        """Phases of a contact line: wall ghosts (phase `solid`) at x < wall_x, and in the fluid
+        a straight interface through (wall_x, 0) at the angle phi [deg] to the wall, measured
+        in w (0, below) against n (1, above)."""
+        x = self.x
+        phase = np.where(x[:, 0] < wall_x, solid, 0).astype(np.int64)
+        t = np.radians(phi)
+        above = x[:, 1] > -(x[:, 0] - wall_x) * np.cos(t) / np.sin(t)
+        phase[(phase != solid) & above] = 1
+        return phase
+
     def lists(self, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Neighbour lists (CSR) of the targets within the kernel support."""
         rows = [sorted(set(self.tree.query_ball_point(self.x[i], self.cut)) - {i})
