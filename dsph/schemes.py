@@ -156,10 +156,12 @@ class InterfacialForces:
         (3.63)."""
         num = self.num
         if self.ghost_colour:
-            return self._with_ghost_colours(nb, xs, nds, fluid_grad)
-        stress = np.zeros((xs.shape[0], surface_stress.stress_components(num.dim)))
-        surface_stress.interfacial_stress(fluid_grad, nb.fluid_t, nb.phases, tension, stress)
-        surface_stress.interfacial_stress(wall_grad, nb.wall_t, nb.phases, tension, stress)
+            stress = self._ghost_colour_stresses(nb, xs, nds, fluid_grad)
+        else:
+            stress = np.zeros((xs.shape[0], surface_stress.stress_components(num.dim)))
+            surface_stress.interfacial_stress(fluid_grad, nb.fluid_t, nb.phases, tension,
+                                              stress)
+            surface_stress.interfacial_stress(wall_grad, nb.wall_t, nb.phases, tension, stress)
         nb.halo.refresh(stress)
         force = np.empty((nb.fluid_t.size, num.dim))
         self._forces(nb.fluid_t, nb.fluid_starts, nb.nbr, xs, nds, stress, num.h, num.alpha,
@@ -167,26 +169,18 @@ class InterfacialForces:
         surface_stress.reduce_at_solid(force, fluid_grad, nb.phases[nb.fluid_t], num.solid)
         return force
 
-
-    def _with_ghost_colours(self, nb: Neighbourhood, xs: np.ndarray, nds: np.ndarray,
-                            fluid_grad: np.ndarray) -> np.ndarray:
-        """physics/wetting.py: the w/n stress of fluid and ghosts coloured at Young's angle,
-        refreshed in the halo, (3.62) and (3.63). The fluid's w/n column of fluid_grad gets
-        the ghosts' part in place (the areas and P_C^sa read it)."""
-        num = self.num
+    def _ghost_colour_stresses(self, nb: Neighbourhood, xs: np.ndarray, nds: np.ndarray,
+                               fluid_grad: np.ndarray) -> np.ndarray:
+        """physics/wetting.py: the w/n stress rows of fluid and ghosts coloured at Young's
+        angle (halo rows not yet refreshed). The fluid's w/n column of fluid_grad gets the
+        ghosts' part in place (the areas and P_C^sa read it)."""
         nf = nb.fluid_t.size
-        phase_f = nb.phases[nb.fluid_t]
-        rows_f, other = np.arange(nf), np.where(phase_f == 0, 1, 0)
+        rows_f, other = np.arange(nf), np.where(nb.phases[nb.fluid_t] == 0, 1, 0)
         g_wn = np.ascontiguousarray(fluid_grad[rows_f, other])
-        near_wall = np.any(fluid_grad[:, num.solid] != 0.0, axis=1)
+        near_wall = np.any(fluid_grad[:, self.num.solid] != 0.0, axis=1)
         stress = self._ghost_colour_stress(nb, xs, nds, g_wn, near_wall, nb.halo.refresh)
         fluid_grad[rows_f, other] = g_wn
-        nb.halo.refresh(stress)
-        force = np.empty((nf, num.dim))
-        self._forces(nb.fluid_t, nb.fluid_starts, nb.nbr, xs, nds, stress, num.h, num.alpha,
-                     force)
-        surface_stress.reduce_at_solid(force, fluid_grad, phase_f, num.solid)
-        return force
+        return stress
 
 
 class TwoPhase(SinglePhase):

@@ -41,6 +41,7 @@ from collections.abc import Callable
 import numba
 import numpy as np
 
+from dsph.physics import surface_stress
 from dsph.physics.kernels import (
     FASTMATH,
     KERNELS,
@@ -235,32 +236,14 @@ def add_colour_differences(kernel_id):
     return add_colour_differences
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
-def band_stress(grad, rows, sigma, out):
-    """(3.61) of one interface: out[rows[t]] = sigma (delta I - g g^T / delta), g = grad[t],
-    packed symmetric as surface_stress.interfacial_stress."""
-    dim = grad.shape[1]
-    for t in range(grad.shape[0]):
-        i = rows[t]
-        for c in range(out.shape[1]):
-            out[i, c] = 0.0
-        g0, g1 = grad[t, 0], grad[t, 1]
-        g2 = grad[t, 2] if dim == 3 else 0.0
-        delta = math.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
-        if delta == 0.0:
-            continue
-        f = sigma / delta
-        if dim == 2:
-            out[i, 0] = f * (delta * delta - g0 * g0)
-            out[i, 1] = -f * g0 * g1
-            out[i, 2] = f * (delta * delta - g1 * g1)
-        else:
-            out[i, 0] = f * (delta * delta - g0 * g0)
-            out[i, 1] = -f * g0 * g1
-            out[i, 2] = -f * g0 * g2
-            out[i, 3] = f * (delta * delta - g1 * g1)
-            out[i, 4] = -f * g1 * g2
-            out[i, 5] = f * (delta * delta - g2 * g2)
+def band_stress(grad: np.ndarray, rows: np.ndarray, sigma: float, out: np.ndarray) -> None:
+    """(3.61) of the one interface: out[rows[t]] = sigma (delta I - g g^T / delta), g =
+    grad[t], packed as surface_stress.interfacial_stress, which computes it (a pair of phases
+    0 | 1 with all rows in phase 0 and g in column 1)."""
+    pair = np.zeros((grad.shape[0], 2, grad.shape[1]))
+    pair[:, 1] = grad
+    surface_stress.interfacial_stress(pair, rows, np.zeros(out.shape[0], dtype=np.int64),
+                                      np.array([[0.0, sigma], [sigma, 0.0]]), out)
 
 
 def young_angle(tension: np.ndarray, wetting: int, non_wetting: int, solid: int) -> float:
