@@ -120,11 +120,27 @@ def _coerce(value: Any, key: Key, where: str) -> Any:
         value = [float(v) for v in value]
         if not all(math.isfinite(v) for v in value):
             raise ConfigError(f"{where}: entries must be finite, got {value!r}")
+    elif key.kind == "rows":
+        value = _rows(value, where)
     if key.check is not None:
         complaint = key.check(value)
         if complaint:
             raise ConfigError(f"{where}: {complaint}, got {value!r}")
     return value
+
+
+def _rows(value: Any, where: str) -> list[list[float]]:
+    """A list of equal-length lists of finite numbers, like [[0.1, 0.2, 0.05], ...]."""
+    ok = isinstance(value, list) and all(
+        isinstance(r, list) and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                                    for v in r) for r in value)
+    if not ok or len({len(r) for r in value}) > 1:
+        raise ConfigError(f"{where}: expected a list of rows of numbers of one length, like "
+                          f"[[0.1, 0.2, 0.05], [0.3, 0.1, 0.04]], got {value!r}")
+    rows = [[float(v) for v in r] for r in value]
+    if not all(math.isfinite(v) for r in rows for v in r):
+        raise ConfigError(f"{where}: entries must be finite, got {value!r}")
+    return rows
 
 
 def _resolve_section(

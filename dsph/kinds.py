@@ -2,4 +2,4 @@
 search and the pair loops."""
 
 FLUID = 0
-WALL = 1  # a wall ghost of the solid (§3.5.1): never moves
+WALL = 1  # a wall ghost of the solid (§3.5.1): fixed, or a piston moving at its wall_u

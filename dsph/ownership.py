@@ -46,12 +46,13 @@ class Ownership:
 
     def migrate(self, walls_too: bool = False) -> None:
         """Hand fluid particles outside this slab to their owner (positions just outside the
-        box along a periodic slab axis belong to the end slabs until they are wrapped). Walls
-        do not move, so they change owner only when the slabs do (walls_too)."""
+        box along a periodic slab axis belong to the end slabs until they are wrapped). Fixed
+        walls change owner only when the slabs do (walls_too); pistons (walls with a velocity)
+        move like the fluid."""
         P = self.particles
         dest = np.clip(self.slabs.owner(P.x[:, self.slabs.axis]), 0, self.slabs.nranks - 1)
         if not walls_too:
-            dest[P.kind == WALL] = self.rank
+            dest[(P.kind == WALL) & ~np.any(P.u != 0.0, axis=1)] = self.rank
         leaving = np.flatnonzero(dest != self.rank)
         order = np.argsort(dest[leaving], kind="stable")
         leaving = leaving[order]

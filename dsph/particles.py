@@ -13,7 +13,7 @@ __all__ = ["CARRIED_FIELDS", "FLUID", "WALL", "FLOAT_FIELDS", "INT_FIELDS", "Par
 # per-particle float fields and their widths in units of dim ("d") or scalars (1)
 FLOAT_FIELDS: dict[str, str | int] = {
     "x": "d",  # position
-    "u": "d",  # velocity (zero for walls: they do not move)
+    "u": "d",  # velocity (zero for fixed walls; a piston's constant wall_u)
     "m": 1,  # mass m = rho_0 dx^d
     "rho0": 1,  # rest density
     "mu": 1,  # dynamic viscosity

@@ -31,7 +31,8 @@ REQUIRED: Any = _Required()
 class Key:
     """One case-file key: its type, default, rule, and the sentence that documents it."""
 
-    kind: str  # "float", "int", "str", "bool", "floats" (list of numbers)
+    kind: str  # "float", "int", "str", "bool", "floats" (list of numbers),
+    # "rows" (list of equal-length lists of numbers)
     default: Any
     doc: str
     choices: tuple[str, ...] | None = None

@@ -13,7 +13,7 @@ from dsph.schema import CORE_SCHEMA, OPTIONAL_SECTIONS, REQUIRED, Key
 COMMAND = ".venv/bin/python -m dsph.schema_doc > docs/cases.md"
 
 KINDS = {"float": "number", "int": "whole number", "str": "string", "bool": "true / false",
-         "floats": "list of numbers"}
+         "floats": "list of numbers", "rows": "list of rows of numbers"}
 
 
 def _cell(text: str) -> str:

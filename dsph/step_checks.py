@@ -79,6 +79,7 @@ def scan_step(x0: np.ndarray, x_mid: np.ndarray, x1: np.ndarray, u1: np.ndarray,
             if deviating < 0 or deviation > dev_max:
                 dev_max = deviation
                 deviating = i
+        if fluid[i] or speed2 > 0.0:  # fluid and pistons change owner as they move
             slab_excess = max(slab_excess, _outside(x1[i, slab_axis], slab_lo, slab_hi))
     found[:] = -1
     for f in range(4):

@@ -63,7 +63,35 @@ def measures(comm: MPI.Comm, sums: dict[str, Any], sample_volume: float, dim: in
              ) -> dict[str, float]:
     """Columns for diagnostics.csv (one reduction). Means of a phase without particles are
     NaN, and so is P_C^sa without an interface."""
-    g = sums_over_ranks(comm, local_vector(sums))
+    return from_totals(sums_over_ranks(comm, local_vector(sums)), sample_volume, dim)
+
+
+def restricted(sums: dict[str, Any], keep: np.ndarray) -> dict[str, Any]:
+    """The sums of the rows `keep` marks (over fluid rows, then wall rows, as in sums); the
+    viscous forces, summed over all fluid by phase pair, stay whole."""
+    nf = sums["fluid_rows"]
+    out = {k: v[keep] for k, v in sums.items()
+           if k not in ("viscous", "fluid_rows", "force_wn", "interfacial")}
+    out["force_wn"] = sums["force_wn"][keep[:nf]]
+    out["interfacial"] = sums["interfacial"][keep[:nf]]
+    out["viscous"] = sums["viscous"]
+    out["fluid_rows"] = int(np.sum(keep[:nf]))
+    return out
+
+
+def regional_measures(comm: MPI.Comm, sums: dict[str, Any], regions: dict[str, np.ndarray],
+                      sample_volume: float, dim: int) -> dict[str, dict[str, float]]:
+    """`measures` of each region (a mask over the rows of sums), with one reduction; the
+    viscous forces are those of the whole domain in every region."""
+    parts = [local_vector(restricted(sums, keep)) for keep in regions.values()]
+    g = sums_over_ranks(comm, np.concatenate(parts))
+    size = parts[0].size
+    return {name: from_totals(g[k * size:(k + 1) * size], sample_volume, dim)
+            for k, name in enumerate(regions)}
+
+
+def from_totals(g: np.ndarray, sample_volume: float, dim: int) -> dict[str, float]:
+    """The columns of `measures` from the reduced local_vector."""
     out: dict[str, float] = {}
     k = 0
     count, p_sum, u_sum, bulk_count, bulk_p_sum = {}, {}, {}, {}, {}
@@ -81,7 +109,7 @@ def measures(comm: MPI.Comm, sums: dict[str, Any], sample_volume: float, dim: in
                enumerate(("wn", "ws", "ns"))}
     mean_p = {a: p_sum[a] / count[a] if count[a] else float("nan") for a in count}
     for a in ("w", "n"):
-        out[f"saturation_{a}"] = count[a] / total
+        out[f"saturation_{a}"] = count[a] / total if total else float("nan")
     out["pc_va"] = mean_p["n"] - mean_p["w"]
     bulk_p = {a: bulk_p_sum[a] / bulk_count[a] if bulk_count[a] else float("nan")
               for a in bulk_count}

@@ -65,6 +65,7 @@ BUILDERS = Builders({
     "layered_flow": "dsph.cases.layered_flow:LayeredFlow",
     "capillary_rise": "dsph.cases.capillary_rise:CapillaryRise",
     "sessile_droplet": "dsph.cases.sessile_droplet:SessileDroplet",
+    "drainage": "dsph.cases.drainage:Drainage",
 })
 
 

@@ -27,6 +27,7 @@ class InitialParticles:
     u: np.ndarray
     wall_u: np.ndarray
     phase: np.ndarray | None = None  # fluid phase of each particle (0 = w, 1 = n); None: all 0
+    moving: np.ndarray | None = None  # walls that translate at their wall_u (pistons); None: none
 
 
 class Case:
@@ -79,6 +80,19 @@ class Case:
     # diagnostics and validation ----------------------------------------------
     def on_step(self, sim) -> None:
         """Called collectively before the first step and after every step."""
+
+    def on_snapshot(self, sim, outdir: Path) -> None:
+        """Called collectively after each snapshot is written: the case's own per-snapshot
+        outputs (profiles, pictures)."""
+
+    def stop_flags(self, sim) -> np.ndarray:
+        """This rank's numbers for the case's own stop, reduced (maximum over ranks) with the
+        step's checks, so that deciding costs no collective of its own; none by default."""
+        return np.zeros(0)
+
+    def stop_reason(self, flags: np.ndarray) -> str | None:
+        """The `stopped_by` of a case's own stop, from the reduced stop_flags, or None."""
+        return None
 
     def diagnostics(self, sim) -> dict[str, float]:
         """Case-specific columns of diagnostics.csv (global values, collective call)."""

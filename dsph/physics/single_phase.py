@@ -181,16 +181,20 @@ def wall_forces(kernel_id):
 def viscous_by_phase(kernel_id):
     """out[a, b, :] += Σ over fluid targets i of phase a and neighbours j of phase b of the
     viscous pair force F^V_ij (3.59) on i: the viscous interaction between fluids (a != b,
-    both fluid) and between a fluid and the solid (b = the solid phase), §6.2.3."""
+    both fluid) and between a fluid and the solid (b = the solid phase), §6.2.3; only the
+    targets with active[t] true (an empty `active`: all)."""
     @numba.njit(cache=True, error_model="numpy", fastmath=FASTMATH)
-    def viscous_by_phase(targets, nbr_start, nbr, state, phase, h, alpha, out):
+    def viscous_by_phase(targets, nbr_start, nbr, state, phase, active, h, alpha, out):
         dim = out.shape[2]
         c_in2 = 2 * dim + INV_N2
         c_mu = 2 * dim + VISCOSITY
         c_wall = 2 * dim + IS_WALL
         inv_h = 1.0 / h
         norm = alpha / h ** (dim + 2)
+        every = active.size == 0
         for t in range(targets.size):
+            if not (every or active[t]):
+                continue
             i = targets[t]
             mu_i = state[i, c_mu]
             pa = phase[i]

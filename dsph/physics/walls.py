@@ -5,9 +5,9 @@ For a wall particle i with fluid neighbours j (V_j = 1/n_j), each force evaluati
 - fictitious pressure (3.54):  p*_i = Σ p_j W_ij V_j / Σ W_ij V_j
                                       + (b - a_Γ,i) · Σ m_j (x_i - x_j) W_ij / Σ W_ij V_j
 - and the number density that goes with p* through the equation of state (3.69).
-Wall particles do not move: u_Γ is the velocity of the wall surface (a lid sliding in its own
-plane), and its acceleration a_Γ is zero (no case accelerates a wall; a moving piston would
-add it back here).
+u_Γ is the velocity of the wall surface: a lid sliding in its own plane (its particles stay),
+or a piston whose particles move with it (the drainage case); its acceleration a_Γ is zero
+(no case accelerates a wall; one that did would add it back here).
 """
 
 from __future__ import annotations

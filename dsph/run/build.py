@@ -24,7 +24,7 @@ from dsph.io.checkpoint import (
 from dsph.numba_startup import skip_blas_probe
 from dsph.parallel.balance import Rebalancing
 from dsph.parallel.decomposition import DecompositionError, Slabs, equal_slabs
-from dsph.particles import CARRIED_FIELDS, FLUID, Particles
+from dsph.particles import CARRIED_FIELDS, FLUID, WALL, Particles
 from dsph.physics import eos, surface_stress
 from dsph.physics.kernels import kernel_spec
 from dsph.run.outdir import owner_run_id
@@ -188,6 +188,9 @@ def build_particles(comm: MPI.Comm, cfg: Config, case: Case, slabs: Slabs, num: 
     P.arrays["x"][:] = init.x
     P.arrays["x_ref"][:] = init.x
     P.arrays["u"][:] = np.where(init.kind[:, None] == FLUID, init.u, 0.0)
+    if init.moving is not None:  # a piston's particles move with the surface they represent
+        pistons = init.moving & (init.kind == WALL)
+        P.arrays["u"][pistons] = init.wall_u[pistons]
     P.arrays["kind"][:] = init.kind
     P.arrays["phase"][:] = phase
     P.arrays["m"][:] = rho0[phase] * num.dx**cfg.dim

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from mpi4py import MPI
 
 from dsph.cases import Case, make_case
@@ -30,7 +31,7 @@ from dsph.solver import Simulation, SimulationError
 log = logging.getLogger("dsph")
 
 # what can stop a run (summary.json "stopped_by"), and which of them give a final result
-FINAL_STOPS = ("t_end", "steady")  # a breakthrough detector would add "breakthrough"
+FINAL_STOPS = ("t_end", "steady", "breakthrough")
 
 
 class OutputIOError(RuntimeError):
@@ -192,7 +193,10 @@ def _time_loop(sim: Simulation, case: Case, out: Output, checkpoints: Checkpoint
     first_step = sim.step
     stop_reason = end_reason
     while sim.step < last:
-        flags = sim.advance(checkpoints.local_flags())
+        own = checkpoints.local_flags()
+        flags = sim.advance(np.concatenate([own, case.stop_flags(sim)]))
+        case_stop = case.stop_reason(flags[own.size:])
+        flags = flags[:own.size]
         if sim.step % 100 == 0 and sim.global_count() != n_total:
             raise SimulationError(f"step {sim.step}: the global particle count changed from "
                                   f"{n_total} to {sim.global_count()}")
@@ -205,6 +209,12 @@ def _time_loop(sim: Simulation, case: Case, out: Output, checkpoints: Checkpoint
                          "%g over %g s)", sim.step, sim.time, cfg["steady"]["tolerance"],
                          cfg["steady"]["window"])
             out.snapshot()
+            break
+        if case_stop is not None:
+            stop_reason = case_stop
+            if sim.rank == 0:
+                log.info("step %d: %s at t = %.5g s", sim.step, case_stop, sim.time)
+            out.due(final=True)
             break
         write_now, stop = checkpoints.decide(sim.step, flags)
         if stop:

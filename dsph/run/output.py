@@ -102,6 +102,7 @@ class Output:
         self.snapshots.append((sim.time, rel, n, sim.num.dim))
         if sim.rank == 0:
             write_xdmf(self.outdir / "snapshots.xdmf", self.snapshots)
+        self.case.on_snapshot(sim, self.outdir)
 
     def failure_snapshot(self) -> Path:
         """The state the run stopped in, fields of the failing evaluation where they exist

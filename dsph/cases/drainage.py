@@ -1,0 +1,423 @@
+"""Saturation-controlled primary drainage of a porous sample (thesis §6.2, Fig. 6.1).
+
+Along e1, in this order (periodic along e2):
+
+    upstream piston | n reservoir | sample Omega_cuc (L_W x L_H) | barrier | w reservoir | piston
+         -> U_P                                                               -> U_P
+
+- the sample: fibres (discs) inside [0, L_W] x [0, L_H), initially saturated with the wetting
+  phase w but for its first k h, where the non-wetting reservoir's fluid reaches in, so that
+  the w/n interface's band lies in the sample (a_wn = L_H / (L_W L_H) at t = 0, §6.3.1);
+- the reservoirs of the non-wetting phase n (upstream) and of w (downstream), each closed by a
+  piston, a wall k h thick that moves at U_P e1; both move together, so volume enters the
+  sample at U_P L_H and the same volume leaves it: the drainage is saturation-controlled;
+- the microporous barrier between the sample and the w reservoir: a solid plate with a regular
+  row of channels narrower than the pore throats (8 dx in the thesis), whose entry pressure
+  2 sigma_wn cos(theta) / w_c holds the non-wetting phase back. The run ends at breakthrough,
+  when non-wetting fluid has passed the barrier (`stopped_by: breakthrough`), or at t_end.
+
+The case is given in the terms of §6.2.2: the mixed capillary number Ca = mu_n U_P / sigma_wn
+(6.1), the viscosity ratio M = mu_n / mu_w, the largest mixed Reynolds number
+max(Re) = max(rho) U_P m_N / min(mu) and the resolution m_N / dx, m_N the mean pore-throat
+size; from them
+
+    mu_n = sqrt(max(rho) Ca sigma_wn m_N / (max(Re) min(1, 1/M))),  mu_w = mu_n / M,
+    U_P = Ca sigma_wn / mu_n.
+
+Every diagnostics row carries the measures of §6.2.3 over the sample, with the phase averages
+of (6.2) (P_C^cuc) and of the reservoirs (6.3) (P_C^res), P_C^ref = 2 cos(theta) sigma_wn /
+m_N, the specific areas a_wn, a_ns (per sample volume), the viscous forces along e1 in the
+sample, F^V_fs (on the fluids from the solid) and F^V_wn (on w from n), the share
+|F^V_wn| / (|F^V_wn| + |F^V_fs|) of the fluid-fluid coupling in the resistance (Fig. 6.9), and
+the pistons' positions.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dsph.analysis import measures, two_phase
+from dsph.cases.base import Case, InitialParticles
+from dsph.domain import Domain
+from dsph.geometry.lattice import lattice_in_slab
+from dsph.parallel import reductions
+from dsph.particles import FLUID, WALL
+from dsph.schema import ConfigError, Derived, Key, at_least, positive
+
+log = logging.getLogger("dsph")
+W, N, S = 0, 1, 2
+
+
+def _viscosities(data: dict[str, dict[str, Any]]) -> tuple[float, float]:
+    """(mu_n, mu_w) from Ca, M, max(Re), sigma_wn, the densities and m_N (module docstring)."""
+    p = data["drainage"]
+    rho = max(data["fluid"]["density"], data["non_wetting"]["density"] or 0.0)
+    sigma = data["tension"]["wn"]
+    ca, m, re = p["capillary_number"], p["viscosity_ratio"], p["reynolds"]
+    mu_n = math.sqrt(rho * ca * sigma * p["throat_size"] / (re * min(1.0, 1.0 / m)))
+    return mu_n, mu_n / m
+
+
+def piston_velocity(data: dict[str, dict[str, Any]]) -> float:
+    """U_P = Ca sigma_wn / mu_n (6.1)."""
+    return data["drainage"]["capillary_number"] * data["tension"]["wn"] / _viscosities(data)[0]
+
+
+def fibre_distance(x: np.ndarray, fibres: np.ndarray, height: float) -> np.ndarray:
+    """Distance of each point to the surface of the nearest fibre (x1, x2, D rows), negative
+    inside, minimum image along e2 (period `height`); +inf without fibres."""
+    out = np.full(len(x), np.inf)
+    for c1, c2, d in fibres:
+        dy = x[:, 1] - c2
+        dy -= height * np.round(dy / height)
+        np.minimum(out, np.hypot(x[:, 0] - c1, dy) - 0.5 * d, out=out)
+    return out
+
+
+SATURATION_SLICES = 20  # Delta X1 = L_W / 20 (Figs. 6.7, 6.11, 6.12)
+PRESSURE_SLICES = 50  # Delta X1 = L_W / 50 (Fig. 6.14)
+PICTURE_CODES = {0: "empty", 1: "solid", 2: "w", 3: "n", 4: "piston"}
+
+
+def saturation_profile(comm, P, length: float, slices: int) -> dict[str, Any]:
+    """S_w in `slices` equal slices of the sample [0, length) along e1 (particle counts)."""
+    f = (P.kind == FLUID) & (P.x[:, 0] >= 0.0) & (P.x[:, 0] < length)
+    k = np.minimum((P.x[f, 0] / length * slices).astype(np.int64), slices - 1)
+    w = P.phase[f] == W
+    counts = np.concatenate([np.bincount(k[w], minlength=slices),
+                             np.bincount(k[~w], minlength=slices)]).astype(float)
+    g = reductions.sums_over_ranks(comm, counts)
+    n_w, n_n = g[:slices], g[slices:]
+    edges = np.linspace(0.0, length, slices + 1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return {"lo": edges[:-1], "hi": edges[1:], "S_w": n_w / (n_w + n_n),
+                "S_w_sample": float(n_w.sum() / (n_w.sum() + n_n.sum()))}
+
+
+def pressure_profile(comm, P, pressure: np.ndarray, lo: float, hi: float, width: float
+                     ) -> dict[str, np.ndarray]:
+    """Mean and standard deviation of the fluid pressure in slices `width` wide along e1
+    from lo to hi."""
+    slices = max(1, int(math.ceil((hi - lo) / width - 1e-9)))
+    f = (P.kind == FLUID) & (P.x[:, 0] >= lo) & (P.x[:, 0] < lo + slices * width)
+    k = np.minimum(((P.x[f, 0] - lo) / width).astype(np.int64), slices - 1)
+    p = pressure[f]
+    parts = [np.bincount(k, minlength=slices), np.bincount(k, weights=p, minlength=slices),
+             np.bincount(k, weights=p * p, minlength=slices)]
+    n, s, s2 = np.split(reductions.sums_over_ranks(comm, np.concatenate(parts)), 3)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = s / n
+        std = np.sqrt(np.maximum(s2 / n - mean * mean, 0.0))
+    edges = lo + width * np.arange(slices + 1)
+    return {"lo": edges[:-1], "hi": edges[1:], "mean": mean, "std": std, "count": n}
+
+
+def write_profiles(path: Path, time: float, sat: dict[str, Any], pre: dict[str, np.ndarray]
+                   ) -> None:
+    """One CSV: rows `saturation` (S_w per slice) and `pressure` (mean and std per slice)."""
+    lines = [f"# time = {time!r} s; saturation over L_W / {SATURATION_SLICES} slices of the "
+             f"sample, pressure over L_W / {PRESSURE_SLICES} slices from piston to piston "
+             f"(at t = 0)", "profile,x1_lo,x1_hi,S_w,p_mean,p_std,particles"]
+    for lo, hi, s in zip(sat["lo"], sat["hi"], sat["S_w"], strict=True):
+        lines.append(f"saturation,{float(lo)!r},{float(hi)!r},{float(s)!r},,,")
+    for lo, hi, m, sd, c in zip(pre["lo"], pre["hi"], pre["mean"], pre["std"], pre["count"],
+                                strict=True):
+        lines.append(f"pressure,{float(lo)!r},{float(hi)!r},,{float(m)!r},{float(sd)!r},"
+                     f"{int(c)}")
+    path.write_text("\n".join(lines) + "\n")
+
+
+def save_phase_picture(path: Path, img: np.ndarray, title: str) -> None:
+    """PNG of the phases: solid grey, w light blue, n dark red, pistons black."""
+    from matplotlib.colors import ListedColormap
+
+    from dsph.io.validation import pyplot
+
+    plt = pyplot()
+    cmap = ListedColormap(["white", "0.45", "#9ecae1", "#a50f15", "black"])
+    n1, n2 = img.shape
+    fig, ax = plt.subplots(figsize=(min(12.0, 2.0 + 8.0 * n1 / max(n1, n2)),
+                                    min(8.0, 1.0 + 6.0 * n2 / max(n1, n2))))
+    ax.imshow(img.T, origin="lower", cmap=cmap, vmin=-0.5, vmax=4.5, interpolation="nearest")
+    ax.set_title(title, fontsize=9)
+    ax.set_axis_off()
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+class Drainage(Case):
+    SCHEMA = {
+        "sample": Key("floats", [20e-3, 15e-3], "sample size [L_W, L_H] [m]: L_W along the "
+                      "flow e1, L_H across it (periodic)"),
+        "fibres": Key("rows", [], "the sample's fibres as [x1, x2, D] rows [m], x1 in "
+                      "[0, L_W] from the sample's inlet face, x2 in [0, L_H)"),
+        "throat_size": Key("float", 0.413e-3, "mean pore-throat size m_N of the sample [m] "
+                           "(thesis: 0.413 mm, Table 6.1)", check=positive),
+        "resolution": Key("float", 14.0, "m_N / dx (thesis: 14, and 19 for Ca = 1e-2, "
+                          "M = 0.1)", check=at_least(4)),
+        "capillary_number": Key("float", 1e-2, "Ca = mu_n U_P / sigma_wn (6.1)",
+                                check=positive),
+        "viscosity_ratio": Key("float", 10.0, "M = mu_n / mu_w", check=positive),
+        "reynolds": Key("float", 0.7, "largest mixed Reynolds number max(rho) U_P m_N / "
+                        "min(mu) (§6.2.2: 0.6 ... 0.8); sets the viscosities with Ca and M",
+                        check=positive),
+        "n_reservoir": Key("float", 0.5, "length of the non-wetting reservoir, in units of "
+                           "L_W: the upstream piston travels U_P t_end and must stay out of "
+                           "the sample", check=positive),
+        "w_reservoir": Key("float", 0.25, "length of the wetting reservoir, in units of L_W",
+                           check=positive),
+        "barrier_channel": Key("float", 8.0, "width w_c of the barrier's channels, in dx "
+                               "(thesis: 8)", check=at_least(2)),
+        "barrier_pitch": Key("float", 4.0, "distance between the barrier's channels, in "
+                             "channel widths", check=at_least(1.5)),
+        "barrier_thickness": Key("float", 8.0, "thickness of the barrier plate along e1, in "
+                                 "dx", check=at_least(2)),
+    }
+    SECTIONS = frozenset({"non_wetting", "tension"})
+    DERIVED = {
+        ("non_wetting", "viscosity"): Derived(
+            "mu_n = sqrt(max(rho) Ca sigma_wn m_N / (max(Re) min(1, 1/M))), from the "
+            "[drainage] keys, the densities and [tension] wn", lambda d: _viscosities(d)[0]),
+        ("fluid", "viscosity"): Derived("mu_w = mu_n / M", lambda d: _viscosities(d)[1]),
+    }
+
+    def __init__(self, cfg) -> None:
+        super().__init__(cfg)
+        src = cfg.source
+        if self.dim != 2:
+            raise ConfigError(f"{src}: [case] dim: the drainage case is 2D for now")
+        if cfg["non_wetting"]["density"] is None:
+            raise ConfigError(f"{src}: [non_wetting] density: drainage needs two fluids; set "
+                              f"[non_wetting] density")
+        t = cfg["tension"]
+        self.sigma = t["wn"]
+        if self.sigma <= 0.0:
+            raise ConfigError(f"{src}: [tension] wn: drainage needs sigma_wn > 0")
+        self.theta = math.degrees(math.acos(min(1.0, (t["ns"] - t["ws"]) / self.sigma)))
+        p = self.params
+        sample = p["sample"]
+        if len(sample) != 2 or min(sample) <= 0:
+            raise ConfigError(f"{src}: [drainage] sample: give [L_W, L_H] in m, both > 0; "
+                              f"got {sample!r}")
+        self.m_N = p["throat_size"]
+        # dx divides L_H exactly (the period); L_W and the other lengths are whole spacings
+        self.rows = max(1, round(sample[1] * p["resolution"] / self.m_N))
+        self._dx = sample[1] / self.rows
+        dx = self._dx
+        self.cols = max(1, round(sample[0] / dx))
+        self.L_W, self.L_H = self.cols * dx, self.rows * dx
+        self.fibres = self._fibres(p["fibres"], src)
+        self.shell = self.support * cfg["sph"]["h_over_dx"] * dx
+        self.piston_cols = self.wall_layers()
+        self.n_res_cols = max(1, round(p["n_reservoir"] * self.cols))
+        self.w_res_cols = max(1, round(p["w_reservoir"] * self.cols))
+        self.barrier_cols = max(2, round(p["barrier_thickness"]))
+        self.channel = p["barrier_channel"] * dx
+        self.channels = max(1, int(self.L_H // (p["barrier_pitch"] * self.channel)))
+        data = {s: cfg[s] for s in ("drainage", "fluid", "non_wetting", "tension")}
+        self.U_P = piston_velocity(data)
+        self.mu_n, self.mu_w = _viscosities(data)
+        self.t_end = cfg["time"]["t_end"]
+        travel = self.U_P * self.t_end
+        self.travel_cols = int(math.ceil(travel / dx - 1e-9)) + 1
+        room = self.n_res_cols * dx - self.shell
+        if travel > room:
+            raise ConfigError(f"{src}: [drainage] n_reservoir: the upstream piston travels "
+                              f"U_P t_end = {travel:.4g} m by t_end but the reservoir leaves "
+                              f"it {room:.4g} m before the sample; raise n_reservoir to "
+                              f"{(travel + self.shell) / self.L_W * 1.05:.3g} or lower "
+                              f"[time] t_end to {room / self.U_P:.4g} s")
+        # x1 of the faces, the sample's inlet at 0; the initial w/n interface stands k h inside
+        # the sample, so that its whole band counts in the sample's a_wn (1 / L_W at t = 0)
+        self.x_interface = math.ceil(self.shell / dx - 1e-9) * dx
+        self.x_piston_up = -self.n_res_cols * dx
+        self.x_barrier = self.L_W
+        self.x_w_res = self.L_W + self.barrier_cols * dx
+        self.x_piston_down = self.x_w_res + self.w_res_cols * dx
+        rho = max(cfg["fluid"]["density"], cfg["non_wetting"]["density"])
+        self.max_re = rho * self.U_P * self.m_N / min(self.mu_n, self.mu_w)
+        if self.max_re > 1.0 + 1e-9:
+            log.warning("drainage: max(Re) = %.3g > 1 (§6.2.2 keeps it below 1)", self.max_re)
+
+    def _fibres(self, rows: list, src: str) -> np.ndarray:
+        f = np.asarray(rows, dtype=float).reshape(-1, 3) if len(rows) else np.zeros((0, 3))
+        if np.any(f[:, 2] <= 0):
+            raise ConfigError(f"{src}: [drainage] fibres: every row is [x1, x2, D] with D > 0")
+        r = 0.5 * f[:, 2]
+        out = (f[:, 0] - r < 0) | (f[:, 0] + r > self.L_W)
+        if np.any(out):
+            i = int(np.flatnonzero(out)[0])
+            raise ConfigError(f"{src}: [drainage] fibres: fibre {i} ({f[i].tolist()}) crosses "
+                              f"the sample's faces x1 = 0 or x1 = L_W = {self.L_W:g} m; move "
+                              f"it inside")
+        f[:, 1] %= self.L_H if len(f) else 1.0
+        return f
+
+    # geometry ------------------------------------------------------------------
+    @property
+    def dx(self) -> float:
+        return self._dx
+
+    def _lo(self) -> float:
+        return self.x_piston_up - self.piston_cols * self.dx
+
+    def _counts(self) -> tuple[int, int]:
+        total = (self.piston_cols + self.n_res_cols + self.cols + self.barrier_cols
+                 + self.w_res_cols + self.piston_cols + self.travel_cols)
+        return total, self.rows
+
+    def domain(self) -> Domain:
+        n1, n2 = self._counts()
+        lo = self._lo()
+        return Domain(lo=(lo, 0.0), hi=(lo + n1 * self.dx, n2 * self.dx),
+                      periodic=(False, True))
+
+    def reference_scales(self) -> tuple[float, float]:
+        # the mean pore speed; the capillary term of (3.68) over m_N dominates the sound speed
+        return self.U_P / 0.4, self.m_N
+
+    def barrier_distance(self, x: np.ndarray) -> np.ndarray:
+        """Signed distance to the barrier's solid (> 0 outside it): the plate
+        [x_barrier, x_w_res] minus its channels, centred at (k + 1/2) L_H / channels."""
+        pitch = self.L_H / self.channels
+        dy = np.abs((x[:, 1] % pitch) - 0.5 * pitch) - 0.5 * self.channel  # > 0: off channel
+        inside_plate = np.maximum(self.x_barrier - x[:, 0], x[:, 0] - self.x_w_res)  # < 0 in
+        # a site in the plate and off the channels is solid, at the distance to the nearer
+        # of the plate's faces and the channel walls
+        solid = (inside_plate < 0) & (dy > 0)
+        return np.where(solid, -np.minimum(-inside_plate, dy),
+                        np.where(inside_plate < 0, -dy, inside_plate))
+
+    def build(self, rank: int, slab: tuple[float, float], axis: int) -> InitialParticles:
+        ids, x = lattice_in_slab(self._counts(), (self._lo(), 0.0), self.dx, axis, slab)
+        x1 = x[:, 0]
+        dx = self.dx
+        solid = np.minimum(fibre_distance(x, self.fibres, self.L_H), self.barrier_distance(x))
+        piston = (((x1 < self.x_piston_up) & (x1 > self._lo()))
+                  | ((x1 > self.x_piston_down)
+                     & (x1 < self.x_piston_down + self.piston_cols * dx)))
+        between = (x1 > self.x_piston_up) & (x1 < self.x_piston_down)
+        fluid = between & (solid > 0)
+        ghost = between & (solid <= 0) & (solid >= -self.shell)
+        keep = fluid | ghost | piston
+        ids, x, fluid, piston = ids[keep], x[keep], fluid[keep], piston[keep]
+        kind = np.where(fluid, FLUID, WALL)
+        phase = np.where(x[:, 0] < self.x_interface, N, W)
+        wall_u = np.zeros_like(x)
+        wall_u[piston, 0] = self.U_P
+        return InitialParticles(ids=ids, x=x, kind=kind, u=np.zeros_like(x), wall_u=wall_u,
+                                phase=phase, moving=piston)
+
+    # measures ------------------------------------------------------------------
+    def sample_volume(self, sim) -> float:
+        return self.L_W * self.L_H
+
+    def pistons(self, time: float) -> tuple[float, float]:
+        """x1 of the pistons' faces towards the fluid."""
+        return self.x_piston_up + self.U_P * time, self.x_piston_down + self.U_P * time
+
+    def regions(self, x: np.ndarray, time: float) -> dict[str, np.ndarray]:
+        up, down = self.pistons(time)
+        x1 = x[:, 0]
+        return {"sample": (x1 >= 0.0) & (x1 < self.L_W),
+                "n_reservoir": (x1 >= up) & (x1 < 0.0),
+                "w_reservoir": (x1 >= self.x_w_res) & (x1 < down)}
+
+    def stop_flags(self, sim) -> np.ndarray:
+        """1 where non-wetting fluid on this rank has passed the barrier: breakthrough."""
+        P = sim.particles
+        n = (P.kind == FLUID) & (P.phase == N)
+        return np.array([float(np.any(P.x[n, 0] > self.x_w_res))])
+
+    def stop_reason(self, flags: np.ndarray) -> str | None:
+        return "breakthrough" if flags[0] else None
+
+    def diagnostics(self, sim) -> dict[str, float]:
+        sums = measures.phase_sums(sim, self.sigma)
+        m = two_phase.regional_measures(sim.comm, sums, self.regions(sums["position"],
+                                                                     sim.time),
+                                        self.sample_volume(sim), self.dim)
+        s, up_res, down_res = m["sample"], m["n_reservoir"], m["w_reservoir"]
+        up, down = self.pistons(sim.time)
+        v = reductions.sums_over_ranks(sim.comm, measures.viscous_by_phase(
+            sim, lambda x: (x[:, 0] >= 0.0) & (x[:, 0] < self.L_W)).ravel())
+        v = v.reshape(3, 3, self.dim)
+        # along e1, in the sample: on w from n, and on both fluids from the solid
+        f_wn, f_fs = float(v[W, N, 0]), float(v[W, S, 0] + v[N, S, 0])
+        out = {"S_w": s["saturation_w"], "S_n": s["saturation_n"],
+               "pc_cuc": s["pc_va"], "pc_cuc_bulk": s["pc_va_bulk"],
+               "pc_res": up_res["pressure_n"] - down_res["pressure_w"],
+               "pc_ref": 2 * math.cos(math.radians(self.theta)) * self.sigma / self.m_N,
+               "a_wn": s["specific_area_wn"], "a_ns": s["specific_area_ns"],
+               "F_V_wn": f_wn, "F_V_fs": f_fs,
+               "F_V_wn_share": (abs(f_wn) / (abs(f_wn) + abs(f_fs)) if f_wn or f_fs
+                                else math.nan),
+               "pressure_n_reservoir": up_res["pressure_n"],
+               "pressure_w_reservoir": down_res["pressure_w"],
+               "piston_upstream": up, "piston_downstream": down}
+        return out
+
+    # per-snapshot outputs -------------------------------------------------------
+    def on_snapshot(self, sim, outdir: Path) -> None:
+        """profiles/profiles_<step>.csv and pictures/phases_<step>.png (rank 0 writes what
+        the reductions bring it; no rank gathers particles)."""
+        P = sim.particles
+        pressure = sim.state_fields().pressure
+        sat = saturation_profile(sim.comm, P, self.L_W, SATURATION_SLICES)
+        pre = pressure_profile(sim.comm, P, pressure, self.x_piston_up, self.x_piston_down,
+                               self.L_W / PRESSURE_SLICES)
+        picture = self.phase_picture(sim)
+        if sim.rank != 0:
+            return
+        (outdir / "profiles").mkdir(exist_ok=True)
+        write_profiles(outdir / "profiles" / f"profiles_{sim.step:08d}.csv", sim.time, sat,
+                       pre)
+        (outdir / "pictures").mkdir(exist_ok=True)
+        save_phase_picture(outdir / "pictures" / f"phases_{sim.step:08d}.png", picture,
+                           f"t = {sim.time:.4g} s, S_w = {sat['S_w_sample']:.3f}")
+
+    def phase_picture(self, sim) -> np.ndarray:
+        """Pixel codes (one pixel per lattice site of the domain; PICTURE_CODES), reduced by
+        maximum over ranks; the solid's interior, which holds no particles, from the
+        geometry."""
+        n1, n2 = self._counts()
+        lo = self._lo()
+        P = sim.particles
+        x = P.x.copy()
+        sim.domain.wrap(x)
+        i = np.clip(((x[:, 0] - lo) / self.dx).astype(np.int64), 0, n1 - 1)
+        j = np.clip((x[:, 1] / self.dx).astype(np.int64), 0, n2 - 1)
+        code = np.where(P.kind == FLUID, np.where(P.phase == N, 3, 2),
+                        np.where(np.any(P.u != 0.0, axis=1), 4, 1))
+        img = np.zeros(n1 * n2)
+        np.maximum.at(img, i * n2 + j, code)
+        img = reductions.max_over_ranks(sim.comm, img).reshape(n1, n2)
+        if sim.rank == 0:
+            c1 = lo + (np.arange(n1) + 0.5) * self.dx
+            c2 = (np.arange(n2) + 0.5) * self.dx
+            g = np.stack(np.meshgrid(c1, c2, indexing="ij"), axis=-1).reshape(-1, 2)
+            inner = np.minimum(fibre_distance(g, self.fibres, self.L_H),
+                               self.barrier_distance(g)).reshape(n1, n2) < 0
+            img[inner & (img == 0)] = 1
+        return img
+
+    def finish(self, sim, outdir: Path) -> dict[str, Any]:
+        row = self.diagnostics(sim)
+        summary = {"case": "drainage", "time": sim.time, "resolution_dx": self.dx,
+                   "throat_size": self.m_N, "resolution": self.m_N / self.dx,
+                   "sample": [self.L_W, self.L_H], "fibres": len(self.fibres),
+                   "capillary_number": self.params["capillary_number"],
+                   "viscosity_ratio": self.mu_n / self.mu_w, "piston_velocity": self.U_P,
+                   "viscosity_n": self.mu_n, "viscosity_w": self.mu_w, "max_re": self.max_re,
+                   "contact_angle": self.theta,
+                   "barrier_entry_pressure": 2 * math.cos(math.radians(self.theta))
+                   * self.sigma / self.channel, **row}
+        from dsph.io.validation import write_validation
+
+        return write_validation(outdir, sim.comm, summary)

@@ -1,0 +1,85 @@
+"""The drainage case on two ranks: the same particles as on one, pistons handed between the
+slabs as they move, and a restart in the middle that continues bit for bit."""
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from dsph.run import setup
+from tests.mpi.test_parallel import gathered, state
+from tests.mpi.test_restart import final_state, go, shared_dir  # noqa: F401 (a fixture)
+from tests.test_drainage import small
+
+
+@pytest.mark.mpi(min_size=2)
+def test_drainage_two_ranks_match_one():
+    comm = MPI.COMM_WORLD
+    cfg = small()
+    case, sim = setup(comm, cfg)
+    steps = 200
+    for _ in range(steps):
+        sim.advance()
+    many = gathered(comm, sim)
+    many_row = case.diagnostics(sim)
+    if comm.Get_rank() == 0:
+        one_case, single = setup(MPI.COMM_SELF, cfg)
+        for _ in range(steps):
+            single.advance()
+        ids, x, u = state(single)
+        o = np.argsort(ids)
+        assert np.array_equal(ids[o], many[0])
+        assert np.array_equal(x[o], many[1])
+        assert np.array_equal(u[o], many[2])
+        one_row = one_case.diagnostics(single)
+        for key, value in one_row.items():
+            assert value == pytest.approx(many_row[key], rel=1e-10, abs=1e-12, nan_ok=True), key
+
+
+@pytest.mark.mpi(min_size=2)
+def test_a_piston_changes_owner_as_it_moves_and_a_fixed_wall_does_not():
+    comm = MPI.COMM_WORLD
+    rank = comm.Get_rank()
+    case, sim = setup(comm, small())
+    P = sim.particles
+    axis = sim.slabs.axis
+    assert axis == 0
+    sent = np.zeros(2, dtype=np.int64)
+    if rank == 0:  # the upstream piston and a fibre's ghost, put into rank 1's slab
+        piston = np.flatnonzero(np.any(P.u != 0.0, axis=1))[0]
+        fixed = np.flatnonzero((P.kind == 1) & ~np.any(P.u != 0.0, axis=1))[0]
+        target = sim.slabs.slab(1)[0] + 0.5 * case.dx
+        for k in (piston, fixed):
+            P.x[k, axis] = target
+        sent[:] = P.id[piston], P.id[fixed]
+    sent = comm.bcast(sent, root=0)
+    sim.migrate()
+    here = set(sim.particles.id.tolist())
+    if rank == 1:
+        assert sent[0] in here  # the piston's particle moved to its new slab's owner
+        assert sent[1] not in here  # a fixed wall changes owner only with the slabs
+    if rank == 0:
+        assert sent[1] in here and sent[0] not in here
+
+
+@pytest.mark.mpi(min_size=2)
+def test_drainage_restart_on_two_ranks_is_bit_for_bit(shared_dir):  # noqa: F811
+    comm = MPI.COMM_WORLD
+    d = shared_dir
+    cfg = small(output={"progress_interval": 1000.0, "diagnostics_interval": 2e-5})
+    go(comm, cfg, d / "straight", 160)
+    go(comm, cfg, d / "split", 80)
+    go(comm, cfg, d / "split", 160, restart=d / "split" / "checkpoints" / "ckpt_00000080.h5")
+    a, b = final_state(d / "straight", 160), final_state(d / "split", 160)
+    for key in a:
+        assert np.array_equal(a[key], b[key]), key
+    if comm.rank == 0:
+        # the same rows; the phase sums are not exactly rounded, so a restart's other storage
+        # order changes their last digits
+        split, straight = (np.genfromtxt(d / run / "diagnostics.csv", delimiter=",",
+                                         names=True) for run in ("split", "straight"))
+        assert split.dtype.names == straight.dtype.names and split.size == straight.size > 5
+        for name in split.dtype.names:
+            assert np.allclose(split[name], straight[name], rtol=1e-9, atol=1e-12,
+                               equal_nan=True), name
+        assert (d / "split" / "profiles" / "profiles_00000160.csv").read_text() == (
+            d / "straight" / "profiles" / "profiles_00000160.csv").read_text()

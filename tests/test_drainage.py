@@ -1,0 +1,131 @@
+"""The drainage case (§6.2): its keys in the terms of §6.2.2, the geometry it builds, the
+pistons, and the breakthrough stop."""
+
+import math
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from dsph.cases.drainage import Drainage, fibre_distance, piston_velocity
+from dsph.config import resolve
+from dsph.particles import FLUID, WALL
+from dsph.run import setup
+from dsph.run.loop import FINAL_STOPS
+from dsph.schema import ConfigError
+
+
+def small(**extra):
+    """A 4 x 3 mm sample with three fibres at m_N / dx = 8: 9,700 particles."""
+    raw = {
+        "case": {"builder": "drainage"},
+        "drainage": {"sample": [4e-3, 3e-3], "throat_size": 0.4e-3, "resolution": 8.0,
+                     "fibres": [[1.0e-3, 0.8e-3, 1.2e-3], [2.2e-3, 2.2e-3, 1.3e-3],
+                                [3.1e-3, 0.7e-3, 1.0e-3]],
+                     "capillary_number": 0.1, "viscosity_ratio": 10.0, "reynolds": 1.0,
+                     "n_reservoir": 0.85, "w_reservoir": 0.3},
+        "fluid": {"density": 10.0},
+        "non_wetting": {"density": 10.0},
+        "tension": {"wn": 5e-3, "contact_angle": 30.0},
+        "time": {"t_end": 0.02},
+        "output": {"progress_interval": 1000.0},
+    }
+    for section, keys in extra.items():
+        raw.setdefault(section, {}).update(keys)
+    return resolve(raw)
+
+
+def test_viscosities_and_piston_speed_give_back_ca_m_and_re():
+    cfg = small(drainage={"capillary_number": 1e-3, "viscosity_ratio": 0.1, "reynolds": 0.7})
+    mu_n, mu_w = cfg["non_wetting"]["viscosity"], cfg["fluid"]["viscosity"]
+    u = piston_velocity({s: cfg[s] for s in ("drainage", "fluid", "non_wetting", "tension")})
+    assert mu_n * u / 5e-3 == pytest.approx(1e-3, rel=1e-12)  # Ca (6.1)
+    assert mu_n / mu_w == pytest.approx(0.1, rel=1e-12)  # M
+    assert 10.0 * u * 0.4e-3 / min(mu_n, mu_w) == pytest.approx(0.7, rel=1e-12)  # max(Re)
+
+
+def test_a_piston_that_would_enter_the_sample_is_refused_with_the_remedy():
+    with pytest.raises(ConfigError, match="raise n_reservoir to .* or lower \\[time\\] t_end"):
+        Drainage(small(time={"t_end": 1.0}))
+
+
+def test_a_fibre_crossing_the_sample_face_is_refused():
+    with pytest.raises(ConfigError, match="fibre 0 .* crosses the sample's faces"):
+        Drainage(small(drainage={"fibres": [[0.2e-3, 1e-3, 1e-3]]}))
+
+
+def test_fibre_distance_is_periodic_along_e2():
+    x = np.array([[1e-3, 0.1e-3], [1e-3, 2.9e-3], [2e-3, 1.5e-3]])
+    d = fibre_distance(x, np.array([[1e-3, 0.0, 0.4e-3]]), 3e-3)
+    assert d == pytest.approx([-0.1e-3, -0.1e-3, math.hypot(1e-3, 1.5e-3) - 0.2e-3])
+
+
+def test_the_build_places_reservoirs_barrier_channels_and_pistons():
+    cfg = small()
+    case, sim = setup(MPI.COMM_SELF, cfg)
+    P, dx = sim.particles, case.dx
+    fluid = P.kind == FLUID
+    x1 = P.x[:, 0]
+    # the barrier: one channel of 8 dx, centred, through the whole plate
+    in_plate = fluid & (x1 > case.x_barrier) & (x1 < case.x_w_res)
+    assert case.channels == 1
+    assert np.unique(np.round(P.x[in_plate, 1] / dx - 0.5)).size == 8
+    assert np.all(np.abs(P.x[in_plate, 1] - 1.5e-3) < 4 * dx)
+    # n fills the reservoir and the sample's first k h, w the rest
+    n = fluid & (P.phase == 1)
+    assert x1[n].min() > case.x_piston_up and x1[n].max() < case.x_interface
+    assert np.all(x1[fluid & (P.phase == 0)] > case.x_interface)
+    # pistons: walls k h thick moving at U_P; no other wall moves
+    moving = np.any(P.u != 0.0, axis=1)
+    assert np.all(P.kind[moving] == WALL)
+    assert np.allclose(P.u[moving], [case.U_P, 0.0], rtol=0, atol=0)
+    assert np.array_equal(P.wall_u[moving], P.u[moving])
+    layers = np.unique(np.round(x1[moving] / dx, 6)).size
+    assert layers == 2 * case.wall_layers()
+    # no fluid inside a fibre
+    assert fibre_distance(P.x[fluid], case.fibres, case.L_H).min() > 0
+
+
+def test_pistons_move_at_u_p_and_keep_the_particle_count():
+    cfg = small()
+    case, sim = setup(MPI.COMM_SELF, cfg)
+    P = sim.particles
+    moving = np.flatnonzero(np.any(P.u != 0.0, axis=1))
+    ids = P.id[moving].copy()
+    x0 = P.x[moving, 0].copy()
+    n = P.n
+    for _ in range(50):
+        sim.advance()
+    P = sim.particles
+    now = {int(i): k for k, i in enumerate(P.id)}
+    x1 = P.x[[now[int(i)] for i in ids], 0]
+    assert np.allclose(x1 - x0, case.U_P * sim.time, rtol=0, atol=1e-16)
+    assert P.n == n
+    # the fluid at the piston's face is pushed along (the pressure wave is on its way)
+    face = case.pistons(sim.time)[0]
+    f = (P.kind == FLUID) & (P.x[:, 0] < face + 2 * case.dx)
+    assert np.mean(P.u[f, 0]) > 0.5 * case.U_P
+
+
+def test_breakthrough_is_the_first_non_wetting_particle_past_the_barrier():
+    cfg = small()
+    case, sim = setup(MPI.COMM_SELF, cfg)
+    assert case.stop_reason(case.stop_flags(sim)) is None
+    P = sim.particles
+    k = np.flatnonzero((P.kind == FLUID) & (P.phase == 1))[0]
+    P.x[k, 0] = case.x_w_res + 0.5 * case.dx
+    assert case.stop_reason(case.stop_flags(sim)) == "breakthrough"
+    assert "breakthrough" in FINAL_STOPS
+
+
+def test_sample_measures_at_the_start():
+    """a_wn = L_H / (L_W L_H) at t = 0 (§6.3.1), within 2 %; S_w is the pore space beyond
+    the interface's first k h."""
+    cfg = small()
+    case, sim = setup(MPI.COMM_SELF, cfg)
+    row = case.diagnostics(sim)
+    assert row["a_wn"] == pytest.approx(1.0 / case.L_W, rel=0.02)
+    P = sim.particles
+    f = (P.kind == FLUID) & (P.x[:, 0] >= 0) & (P.x[:, 0] < case.L_W)
+    assert row["S_w"] == pytest.approx(np.mean(P.phase[f] == 0), rel=1e-12)
+    assert row["pc_ref"] == pytest.approx(2 * math.cos(math.radians(30)) * 5e-3 / 0.4e-3)
