@@ -29,7 +29,7 @@ of (6.2) (P_C^cuc) and of the reservoirs (6.3) (P_C^res), P_C^ref = 2 cos(theta)
 m_N, the specific areas a_wn, a_ns (per sample volume), the viscous forces along e1 in the
 sample, F^V_fs (on the fluids from the solid) and F^V_wn (on w from n), the share
 |F^V_wn| / (|F^V_wn| + |F^V_fs|) of the fluid-fluid coupling in the resistance (Fig. 6.9), and
-the pistons' positions.
+the pistons' positions and the non-wetting front (the largest x1 of a non-wetting particle).
 """
 
 from __future__ import annotations
@@ -348,6 +348,10 @@ class Drainage(Case):
         v = reductions.sums_over_ranks(sim.comm, measures.viscous_by_phase(
             sim, lambda x: (x[:, 0] >= 0.0) & (x[:, 0] < self.L_W)).ravel())
         v = v.reshape(3, 3, self.dim)
+        P = sim.particles
+        n = (P.kind == FLUID) & (P.phase == N)
+        front = float(reductions.max_over_ranks(sim.comm, np.array(
+            [P.x[n, 0].max(initial=-math.inf)]))[0])
         # along e1, in the sample: on w from n, and on both fluids from the solid
         f_wn, f_fs = float(v[W, N, 0]), float(v[W, S, 0] + v[N, S, 0])
         out = {"S_w": s["saturation_w"], "S_n": s["saturation_n"],
@@ -360,7 +364,7 @@ class Drainage(Case):
                                 else math.nan),
                "pressure_n_reservoir": up_res["pressure_n"],
                "pressure_w_reservoir": down_res["pressure_w"],
-               "piston_upstream": up, "piston_downstream": down}
+               "piston_upstream": up, "piston_downstream": down, "n_front": front}
         return out
 
     # per-snapshot outputs -------------------------------------------------------

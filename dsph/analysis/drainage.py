@@ -1,0 +1,83 @@
+"""What a drainage run's outputs give after the run (§6.3.3): its saturation profiles over
+time and the width L_C(t) of the capillary dispersion zone,
+
+    L_C(t) = X_u(t) - X_l(t),
+
+X_l the largest slice centre X1 at which S_w,dX1(X1, t) has come down to the residual profile
+at breakthrough S^B_w,dX1(X1) (within `tolerance`), X_u the smallest one at which it is still
+1 (within `tolerance`): the two points where the sigmoidal profile meets its asymptotes. The
+thesis writes it as the difference of argmin (S - S^B) and argmax (S - 1); on the discrete,
+noisy profiles of slices L_W / 20 wide the asymptotes are reached only within a tolerance,
+which is stated with every result. Its time average is taken over 0.3 < S_w(t) < 0.7, while
+the zone lies wholly inside the sample.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass
+class Profiles:
+    """Saturation profiles of one run: times [s], steps, slice centres [m], S_w per slice."""
+
+    time: np.ndarray
+    step: np.ndarray
+    centres: np.ndarray
+    saturation: np.ndarray  # (snapshots, slices)
+
+
+def read_profiles(outdir: Path) -> Profiles:
+    """The saturation rows of every profiles/profiles_<step>.csv, in step order."""
+    files = sorted(Path(outdir, "profiles").glob("profiles_*.csv"))
+    if not files:
+        raise FileNotFoundError(f"{outdir}/profiles holds no profiles_<step>.csv: is it the "
+                                f"output directory of a drainage run?")
+    times, steps, rows = [], [], []
+    centres = None
+    for f in files:
+        head = f.open().readline()
+        times.append(float(head.split("=")[1].split()[0]))
+        steps.append(int(f.stem.split("_")[1]))
+        data = np.genfromtxt(f, delimiter=",", skip_header=1, names=True, dtype=None,
+                             encoding="utf-8")
+        sat = data[data["profile"] == "saturation"]
+        centres = 0.5 * (sat["x1_lo"] + sat["x1_hi"])
+        rows.append(sat["S_w"].astype(float))
+    return Profiles(np.array(times), np.array(steps), centres, np.array(rows))
+
+
+def dispersion_width(profile: np.ndarray, residual: np.ndarray, centres: np.ndarray,
+                     tolerance: float) -> float:
+    """L_C of one profile (module docstring); NaN where the profile reaches neither
+    asymptote (the zone is not wholly inside the sample)."""
+    at_residual = np.flatnonzero(profile - residual <= tolerance)
+    saturated = np.flatnonzero(profile >= 1.0 - tolerance)
+    if at_residual.size == 0 or saturated.size == 0:
+        return math.nan
+    return float(centres[saturated.min()] - centres[at_residual.max()])
+
+
+def dispersion_widths(profiles: Profiles, tolerance: float = 0.05) -> np.ndarray:
+    """L_C(t) at every snapshot, against the last profile as the residual one (the snapshot
+    at breakthrough)."""
+    residual = profiles.saturation[-1]
+    return np.array([dispersion_width(p, residual, profiles.centres, tolerance)
+                     for p in profiles.saturation])
+
+
+def mean_dispersion_width(profiles: Profiles, sample_saturation: np.ndarray,
+                          tolerance: float = 0.05, window: tuple[float, float] = (0.3, 0.7)
+                          ) -> float:
+    """The time average of L_C(t) over the snapshots with window[0] < S_w < window[1]
+    (sample_saturation: S_w of the sample at each snapshot)."""
+    widths = dispersion_widths(profiles, tolerance)
+    inside = (sample_saturation > window[0]) & (sample_saturation < window[1])
+    inside &= np.isfinite(widths)
+    if not inside.any():
+        return math.nan
+    return float(np.mean(widths[inside]))
