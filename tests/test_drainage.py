@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from dsph.cases.drainage import Drainage, fibre_distance, piston_velocity
+from dsph.cases.drainage import Drainage, grain_distance, piston_velocity
 from dsph.config import resolve
 from dsph.particles import FLUID, WALL
 from dsph.run import setup
@@ -20,7 +20,7 @@ def small(**extra):
     raw = {
         "case": {"builder": "drainage"},
         "drainage": {"sample": [4e-3, 3e-3], "throat_size": 0.4e-3, "resolution": 8.0,
-                     "fibres": [[1.0e-3, 0.8e-3, 1.2e-3], [2.2e-3, 2.2e-3, 1.3e-3],
+                     "grains": [[1.0e-3, 0.8e-3, 1.2e-3], [2.2e-3, 2.2e-3, 1.3e-3],
                                 [3.1e-3, 0.7e-3, 1.0e-3]],
                      "capillary_number": 0.1, "viscosity_ratio": 10.0, "reynolds": 1.0,
                      "n_reservoir": 0.85, "w_reservoir": 0.3},
@@ -50,13 +50,13 @@ def test_a_piston_that_would_enter_the_sample_is_refused_with_the_remedy():
 
 
 def test_a_fibre_crossing_the_sample_face_is_refused():
-    with pytest.raises(ConfigError, match="fibre 0 .* crosses the sample's faces"):
-        Drainage(small(drainage={"fibres": [[0.2e-3, 1e-3, 1e-3]]}))
+    with pytest.raises(ConfigError, match="grain 0 .* crosses the sample's faces"):
+        Drainage(small(drainage={"grains": [[0.2e-3, 1e-3, 1e-3]]}))
 
 
-def test_fibre_distance_is_periodic_along_e2():
+def test_grain_distance_is_periodic_along_e2():
     x = np.array([[1e-3, 0.1e-3], [1e-3, 2.9e-3], [2e-3, 1.5e-3]])
-    d = fibre_distance(x, np.array([[1e-3, 0.0, 0.4e-3]]), 3e-3)
+    d = grain_distance(x, np.array([[1e-3, 0.0, 0.4e-3]]), (3e-3,))
     assert d == pytest.approx([-0.1e-3, -0.1e-3, math.hypot(1e-3, 1.5e-3) - 0.2e-3])
 
 
@@ -68,7 +68,7 @@ def test_the_build_places_reservoirs_barrier_channels_and_pistons():
     x1 = P.x[:, 0]
     # the barrier: one channel of 8 dx, centred, through the whole plate
     in_plate = fluid & (x1 > case.x_barrier) & (x1 < case.x_w_res)
-    assert case.channels == 1
+    assert case.channels == (1,)
     assert np.unique(np.round(P.x[in_plate, 1] / dx - 0.5)).size == 8
     assert np.all(np.abs(P.x[in_plate, 1] - 1.5e-3) < 4 * dx)
     # n fills the reservoir and the sample's first k h, w the rest
@@ -83,7 +83,7 @@ def test_the_build_places_reservoirs_barrier_channels_and_pistons():
     layers = np.unique(np.round(x1[moving] / dx, 6)).size
     assert layers == 2 * case.wall_layers()
     # no fluid inside a fibre
-    assert fibre_distance(P.x[fluid], case.fibres, case.L_H).min() > 0
+    assert grain_distance(P.x[fluid], case.grains, case.periods).min() > 0
 
 
 def test_pistons_move_at_u_p_and_keep_the_particle_count():
@@ -129,3 +129,20 @@ def test_sample_measures_at_the_start():
     f = (P.kind == FLUID) & (P.x[:, 0] >= 0) & (P.x[:, 0] < case.L_W)
     assert row["S_w"] == pytest.approx(np.mean(P.phase[f] == 0), rel=1e-12)
     assert row["pc_ref"] == pytest.approx(2 * math.cos(math.radians(30)) * 5e-3 / 0.4e-3)
+
+
+def test_3d_build_has_square_barrier_holes_and_spheres():
+    cfg = small(case={"dim": 3}, drainage={
+        "sample": [2e-3, 1.6e-3, 1.6e-3], "grains": [[1e-3, 0.8e-3, 0.8e-3, 1.0e-3]],
+        "n_reservoir": 1.5, "w_reservoir": 0.5, "barrier_pitch": 2.0}, time={"t_end": 0.005})
+    case = Drainage(cfg)
+    init = case.build(0, (-1.0, 1.0), 0)
+    fluid, x = init.kind == FLUID, init.x
+    dx = case.dx
+    assert case.channels == (2, 2)  # 32 dx across, holes 8 dx wide at a pitch of 16 dx
+    hole = fluid & (x[:, 0] > case.x_barrier) & (x[:, 0] < case.x_w_res)
+    # four square holes of 8 x 8 sites, through the plate
+    columns = {tuple(np.round(p / dx - 0.5).astype(int)) for p in x[hole, 1:]}
+    assert len(columns) == 4 * 64
+    assert np.all(grain_distance(x[fluid], case.grains, case.periods) > 0)
+    assert np.any(~fluid & (grain_distance(x, case.grains, case.periods) < 0))

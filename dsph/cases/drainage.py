@@ -5,14 +5,18 @@ Along e1, in this order (periodic along e2):
     upstream piston | n reservoir | sample Omega_cuc (L_W x L_H) | barrier | w reservoir | piston
          -> U_P                                                               -> U_P
 
-- the sample: fibres (discs) inside [0, L_W] x [0, L_H), initially saturated with the wetting
-  phase w but for its first k h, where the non-wetting reservoir's fluid reaches in, so that
-  the w/n interface's band lies in the sample (a_wn = L_H / (L_W L_H) at t = 0, §6.3.1);
+(2D as the thesis; in 3D the same along e1, periodic along e2 and e3.)
+
+- the sample: grains (fibres in 2D, spheres in 3D) inside [0, L_W] x [0, L_H) (x [0, L_D),
+  periodic along e3 as well), initially saturated with the wetting phase w but for its first
+  k h, where the non-wetting reservoir's fluid reaches in, so that the w/n interface's band
+  lies in the sample (a_wn = L_H / (L_W L_H) = 1 / L_W at t = 0, §6.3.1);
 - the reservoirs of the non-wetting phase n (upstream) and of w (downstream), each closed by a
   piston, a wall k h thick that moves at U_P e1; both move together, so volume enters the
   sample at U_P L_H and the same volume leaves it: the drainage is saturation-controlled;
 - the microporous barrier between the sample and the w reservoir: a solid plate with a regular
-  row of channels narrower than the pore throats (8 dx in the thesis), whose entry pressure
+  row of channels narrower than the pore throats (8 dx in the thesis; square holes on a
+  regular grid in 3D), whose entry pressure
   2 sigma_wn cos(theta) / w_c holds the non-wetting phase back. The run ends at breakthrough,
   when non-wetting fluid has passed the barrier (`stopped_by: breakthrough`), or at t_end.
 
@@ -68,14 +72,18 @@ def piston_velocity(data: dict[str, dict[str, Any]]) -> float:
     return data["drainage"]["capillary_number"] * data["tension"]["wn"] / _viscosities(data)[0]
 
 
-def fibre_distance(x: np.ndarray, fibres: np.ndarray, height: float) -> np.ndarray:
-    """Distance of each point to the surface of the nearest fibre (x1, x2, D rows), negative
-    inside, minimum image along e2 (period `height`); +inf without fibres."""
+def grain_distance(x: np.ndarray, grains: np.ndarray, periods: tuple[float, ...]
+                   ) -> np.ndarray:
+    """Distance of each point to the surface of the nearest grain (rows: centre, diameter;
+    fibres in 2D, spheres in 3D), negative inside, minimum image along e2 (and e3) with the
+    given periods; +inf without grains."""
     out = np.full(len(x), np.inf)
-    for c1, c2, d in fibres:
-        dy = x[:, 1] - c2
-        dy -= height * np.round(dy / height)
-        np.minimum(out, np.hypot(x[:, 0] - c1, dy) - 0.5 * d, out=out)
+    dim = x.shape[1]
+    for g in grains:
+        d = x - g[:dim]
+        for k, period in enumerate(periods, start=1):
+            d[:, k] -= period * np.round(d[:, k] / period)
+        np.minimum(out, np.sqrt(np.einsum("ij,ij->i", d, d)) - 0.5 * g[dim], out=out)
     return out
 
 
@@ -153,10 +161,10 @@ def save_phase_picture(path: Path, img: np.ndarray, title: str) -> None:
 
 class Drainage(Case):
     SCHEMA = {
-        "sample": Key("floats", [20e-3, 15e-3], "sample size [L_W, L_H] [m]: L_W along the "
-                      "flow e1, L_H across it (periodic)"),
-        "fibres": Key("rows", [], "the sample's fibres as [x1, x2, D] rows [m], x1 in "
-                      "[0, L_W] from the sample's inlet face, x2 in [0, L_H)"),
+        "sample": Key("floats", [20e-3, 15e-3], "sample size [L_W, L_H] (2D) or [L_W, L_H, "
+                      "L_D] (3D) [m]: L_W along the flow e1, the others across it (periodic)"),
+        "grains": Key("rows", [], "the sample's grains [m]: fibres [x1, x2, D] in 2D, spheres "
+                      "[x1, x2, x3, D] in 3D; x1 in [0, L_W] from the sample's inlet face"),
         "throat_size": Key("float", 0.413e-3, "mean pore-throat size m_N of the sample [m] "
                            "(thesis: 0.413 mm, Table 6.1)", check=positive),
         "resolution": Key("float", 14.0, "m_N / dx (thesis: 14, and 19 for Ca = 1e-2, "
@@ -190,8 +198,6 @@ class Drainage(Case):
     def __init__(self, cfg) -> None:
         super().__init__(cfg)
         src = cfg.source
-        if self.dim != 2:
-            raise ConfigError(f"{src}: [case] dim: the drainage case is 2D for now")
         if cfg["non_wetting"]["density"] is None:
             raise ConfigError(f"{src}: [non_wetting] density: drainage needs two fluids; set "
                               f"[non_wetting] density")
@@ -202,24 +208,29 @@ class Drainage(Case):
         self.theta = math.degrees(math.acos(min(1.0, (t["ns"] - t["ws"]) / self.sigma)))
         p = self.params
         sample = p["sample"]
-        if len(sample) != 2 or min(sample) <= 0:
-            raise ConfigError(f"{src}: [drainage] sample: give [L_W, L_H] in m, both > 0; "
-                              f"got {sample!r}")
+        if len(sample) != self.dim or min(sample) <= 0:
+            names = "[L_W, L_H]" if self.dim == 2 else "[L_W, L_H, L_D]"
+            raise ConfigError(f"{src}: [drainage] sample: give {names} in m, all > 0, for "
+                              f"dim = {self.dim}; got {sample!r}")
         self.m_N = p["throat_size"]
-        # dx divides L_H exactly (the period); L_W and the other lengths are whole spacings
+        # dx divides L_H exactly (a period); L_W and the other lengths are whole spacings
         self.rows = max(1, round(sample[1] * p["resolution"] / self.m_N))
         self._dx = sample[1] / self.rows
         dx = self._dx
         self.cols = max(1, round(sample[0] / dx))
-        self.L_W, self.L_H = self.cols * dx, self.rows * dx
-        self.fibres = self._fibres(p["fibres"], src)
+        self.lateral_counts = tuple(max(1, round(s / dx)) for s in sample[1:])
+        self.periods = tuple(c * dx for c in self.lateral_counts)
+        self.L_W, self.L_H = self.cols * dx, self.periods[0]
+        self.grains = self._grains(p["grains"], src)
         self.shell = self.support * cfg["sph"]["h_over_dx"] * dx
         self.piston_cols = self.wall_layers()
         self.n_res_cols = max(1, round(p["n_reservoir"] * self.cols))
         self.w_res_cols = max(1, round(p["w_reservoir"] * self.cols))
         self.barrier_cols = max(2, round(p["barrier_thickness"]))
         self.channel = p["barrier_channel"] * dx
-        self.channels = max(1, int(self.L_H // (p["barrier_pitch"] * self.channel)))
+        # channels per lateral axis: slits in 2D, square holes in 3D
+        self.channels = tuple(max(1, int(period // (p["barrier_pitch"] * self.channel)))
+                              for period in self.periods)
         data = {s: cfg[s] for s in ("drainage", "fluid", "non_wetting", "tension")}
         self.U_P = piston_velocity(data)
         self.mu_n, self.mu_w = _viscosities(data)
@@ -245,18 +256,24 @@ class Drainage(Case):
         if self.max_re > 1.0 + 1e-9:
             log.warning("drainage: max(Re) = %.3g > 1 (§6.2.2 keeps it below 1)", self.max_re)
 
-    def _fibres(self, rows: list, src: str) -> np.ndarray:
-        f = np.asarray(rows, dtype=float).reshape(-1, 3) if len(rows) else np.zeros((0, 3))
-        if np.any(f[:, 2] <= 0):
-            raise ConfigError(f"{src}: [drainage] fibres: every row is [x1, x2, D] with D > 0")
-        r = 0.5 * f[:, 2]
+    def _grains(self, rows: list, src: str) -> np.ndarray:
+        d = self.dim
+        row = "[x1, x2, D]" if d == 2 else "[x1, x2, x3, D]"
+        if rows and len(rows[0]) != d + 1:
+            raise ConfigError(f"{src}: [drainage] grains: in {d}D every row is {row}; got rows "
+                              f"of {len(rows[0])} numbers")
+        f = np.asarray(rows, dtype=float).reshape(-1, d + 1)
+        if np.any(f[:, d] <= 0):
+            raise ConfigError(f"{src}: [drainage] grains: every row is {row} with D > 0")
+        r = 0.5 * f[:, d]
         out = (f[:, 0] - r < 0) | (f[:, 0] + r > self.L_W)
         if np.any(out):
             i = int(np.flatnonzero(out)[0])
-            raise ConfigError(f"{src}: [drainage] fibres: fibre {i} ({f[i].tolist()}) crosses "
+            raise ConfigError(f"{src}: [drainage] grains: grain {i} ({f[i].tolist()}) crosses "
                               f"the sample's faces x1 = 0 or x1 = L_W = {self.L_W:g} m; move "
                               f"it inside")
-        f[:, 1] %= self.L_H if len(f) else 1.0
+        for k, period in enumerate(self.periods, start=1):
+            f[:, k] %= period
         return f
 
     # geometry ------------------------------------------------------------------
@@ -267,16 +284,17 @@ class Drainage(Case):
     def _lo(self) -> float:
         return self.x_piston_up - self.piston_cols * self.dx
 
-    def _counts(self) -> tuple[int, int]:
+    def _counts(self) -> tuple[int, ...]:
         total = (self.piston_cols + self.n_res_cols + self.cols + self.barrier_cols
                  + self.w_res_cols + self.piston_cols + self.travel_cols)
-        return total, self.rows
+        return (total, *self.lateral_counts)
 
     def domain(self) -> Domain:
-        n1, n2 = self._counts()
+        n1 = self._counts()[0]
         lo = self._lo()
-        return Domain(lo=(lo, 0.0), hi=(lo + n1 * self.dx, n2 * self.dx),
-                      periodic=(False, True))
+        return Domain(lo=(lo, *([0.0] * len(self.periods))),
+                      hi=(lo + n1 * self.dx, *self.periods),
+                      periodic=(False, *([True] * len(self.periods))))
 
     def reference_scales(self) -> tuple[float, float]:
         # the mean pore speed; the capillary term of (3.68) over m_N dominates the sound speed
@@ -284,21 +302,26 @@ class Drainage(Case):
 
     def barrier_distance(self, x: np.ndarray) -> np.ndarray:
         """Signed distance to the barrier's solid (> 0 outside it): the plate
-        [x_barrier, x_w_res] minus its channels, centred at (k + 1/2) L_H / channels."""
-        pitch = self.L_H / self.channels
-        dy = np.abs((x[:, 1] % pitch) - 0.5 * pitch) - 0.5 * self.channel  # > 0: off channel
+        [x_barrier, x_w_res] minus its channels of width w_c, centred at (k + 1/2) L / count
+        along each lateral axis (slits in 2D, square holes in 3D). Outside the plate the
+        distance to its face (fluid either way)."""
+        off = np.empty((len(x), len(self.periods)))  # > 0: beside the channel along axis k
+        for k, (period, count) in enumerate(zip(self.periods, self.channels, strict=True)):
+            pitch = period / count
+            off[:, k] = np.abs((x[:, k + 1] % pitch) - 0.5 * pitch) - 0.5 * self.channel
+        to_hole = np.sqrt(np.sum(np.maximum(off, 0.0) ** 2, axis=1))  # 0 inside a channel
+        in_channel = -np.max(off, axis=1)  # > 0: the depth inside a channel
         inside_plate = np.maximum(self.x_barrier - x[:, 0], x[:, 0] - self.x_w_res)  # < 0 in
-        # a site in the plate and off the channels is solid, at the distance to the nearer
-        # of the plate's faces and the channel walls
-        solid = (inside_plate < 0) & (dy > 0)
-        return np.where(solid, -np.minimum(-inside_plate, dy),
-                        np.where(inside_plate < 0, -dy, inside_plate))
+        solid = (inside_plate < 0) & (to_hole > 0)
+        return np.where(solid, -np.minimum(-inside_plate, to_hole),
+                        np.where(inside_plate < 0, in_channel, inside_plate))
 
     def build(self, rank: int, slab: tuple[float, float], axis: int) -> InitialParticles:
-        ids, x = lattice_in_slab(self._counts(), (self._lo(), 0.0), self.dx, axis, slab)
+        origin = (self._lo(), *([0.0] * len(self.periods)))
+        ids, x = lattice_in_slab(self._counts(), origin, self.dx, axis, slab)
         x1 = x[:, 0]
         dx = self.dx
-        solid = np.minimum(fibre_distance(x, self.fibres, self.L_H), self.barrier_distance(x))
+        solid = self.solid_distance(x)
         piston = (((x1 < self.x_piston_up) & (x1 > self._lo()))
                   | ((x1 > self.x_piston_down)
                      & (x1 < self.x_piston_down + self.piston_cols * dx)))
@@ -314,9 +337,14 @@ class Drainage(Case):
         return InitialParticles(ids=ids, x=x, kind=kind, u=np.zeros_like(x), wall_u=wall_u,
                                 phase=phase, moving=piston)
 
+    def solid_distance(self, x: np.ndarray) -> np.ndarray:
+        """Signed distance to the fixed solid, grains and barrier (> 0 in the fluid)."""
+        return np.minimum(grain_distance(x, self.grains, self.periods),
+                          self.barrier_distance(x))
+
     # measures ------------------------------------------------------------------
     def sample_volume(self, sim) -> float:
-        return self.L_W * self.L_H
+        return self.L_W * float(np.prod(self.periods))
 
     def pistons(self, time: float) -> tuple[float, float]:
         """x1 of the pistons' faces towards the fluid."""
@@ -387,18 +415,20 @@ class Drainage(Case):
                            f"t = {sim.time:.4g} s, S_w = {sat['S_w_sample']:.3f}")
 
     def phase_picture(self, sim) -> np.ndarray:
-        """Pixel codes (one pixel per lattice site of the domain; PICTURE_CODES), reduced by
-        maximum over ranks; the solid's interior, which holds no particles, from the
-        geometry."""
-        n1, n2 = self._counts()
+        """Pixel codes (one pixel per lattice site of the e1-e2 plane, in 3D of the slice one
+        dx thick through the middle of L_D; PICTURE_CODES), reduced by maximum over ranks;
+        the solid's interior, which holds no particles, from the geometry."""
+        n1, n2 = self._counts()[:2]
         lo = self._lo()
         P = sim.particles
         x = P.x.copy()
         sim.domain.wrap(x)
-        i = np.clip(((x[:, 0] - lo) / self.dx).astype(np.int64), 0, n1 - 1)
-        j = np.clip((x[:, 1] / self.dx).astype(np.int64), 0, n2 - 1)
-        code = np.where(P.kind == FLUID, np.where(P.phase == N, 3, 2),
-                        np.where(np.any(P.u != 0.0, axis=1), 4, 1))
+        mid = 0.5 * self.periods[-1]
+        on = np.ones(P.n, dtype=bool) if self.dim == 2 else np.abs(x[:, 2] - mid) < 0.5 * self.dx
+        i = np.clip(((x[on, 0] - lo) / self.dx).astype(np.int64), 0, n1 - 1)
+        j = np.clip((x[on, 1] / self.dx).astype(np.int64), 0, n2 - 1)
+        code = np.where(P.kind[on] == FLUID, np.where(P.phase[on] == N, 3, 2),
+                        np.where(np.any(P.u[on] != 0.0, axis=1), 4, 1))
         img = np.zeros(n1 * n2)
         np.maximum.at(img, i * n2 + j, code)
         img = reductions.max_over_ranks(sim.comm, img).reshape(n1, n2)
@@ -406,8 +436,9 @@ class Drainage(Case):
             c1 = lo + (np.arange(n1) + 0.5) * self.dx
             c2 = (np.arange(n2) + 0.5) * self.dx
             g = np.stack(np.meshgrid(c1, c2, indexing="ij"), axis=-1).reshape(-1, 2)
-            inner = np.minimum(fibre_distance(g, self.fibres, self.L_H),
-                               self.barrier_distance(g)).reshape(n1, n2) < 0
+            if self.dim == 3:
+                g = np.column_stack([g, np.full(len(g), mid)])
+            inner = self.solid_distance(g).reshape(n1, n2) < 0
             img[inner & (img == 0)] = 1
         return img
 
@@ -415,7 +446,7 @@ class Drainage(Case):
         row = self.diagnostics(sim)
         summary = {"case": "drainage", "time": sim.time, "resolution_dx": self.dx,
                    "throat_size": self.m_N, "resolution": self.m_N / self.dx,
-                   "sample": [self.L_W, self.L_H], "fibres": len(self.fibres),
+                   "sample": [self.L_W, *self.periods], "grains": len(self.grains),
                    "capillary_number": self.params["capillary_number"],
                    "viscosity_ratio": self.mu_n / self.mu_w, "piston_velocity": self.U_P,
                    "viscosity_n": self.mu_n, "viscosity_w": self.mu_w, "max_re": self.max_re,
