@@ -146,3 +146,16 @@ def test_3d_build_has_square_barrier_holes_and_spheres():
     assert len(columns) == 4 * 64
     assert np.all(grain_distance(x[fluid], case.grains, case.periods) > 0)
     assert np.any(~fluid & (grain_distance(x, case.grains, case.periods) < 0))
+
+
+def tiny(**extra):
+    """1.6 x 1.2 mm, two fibres, m_N / dx = 6, Ca = 0.1: 1,300 particles, breakthrough after
+    about 4,000 steps (a minute on one core)."""
+    raw = {"drainage": {"sample": [1.6e-3, 1.2e-3], "resolution": 6.0,
+                        "grains": [[0.5e-3, 0.35e-3, 0.5e-3], [1.1e-3, 0.85e-3, 0.5e-3]],
+                        "n_reservoir": 1.1, "barrier_channel": 3.0, "barrier_pitch": 3.0,
+                        "barrier_thickness": 4.0},
+           "sph": {"background_pressure": 0.5}, "time": {"t_end": 0.012}}
+    for section, keys in extra.items():
+        raw.setdefault(section, {}).update(keys)
+    return small(**raw)

@@ -416,8 +416,11 @@ class Drainage(Case):
 
     def phase_picture(self, sim) -> np.ndarray:
         """Pixel codes (one pixel per lattice site of the e1-e2 plane, in 3D of the slice one
-        dx thick through the middle of L_D; PICTURE_CODES), reduced by maximum over ranks;
-        the solid's interior, which holds no particles, from the geometry."""
+        dx thick through the middle of L_D; PICTURE_CODES): each particle adds its bilinear
+        weights to the four pixel centres around it, in the channel of what it is; the
+        channels are summed over ranks and a pixel shows its heaviest (so that particles off
+        their lattice sites leave no holes); the solid's interior, which holds no particles,
+        comes from the geometry."""
         n1, n2 = self._counts()[:2]
         lo = self._lo()
         P = sim.particles
@@ -425,13 +428,23 @@ class Drainage(Case):
         sim.domain.wrap(x)
         mid = 0.5 * self.periods[-1]
         on = np.ones(P.n, dtype=bool) if self.dim == 2 else np.abs(x[:, 2] - mid) < 0.5 * self.dx
-        i = np.clip(((x[on, 0] - lo) / self.dx).astype(np.int64), 0, n1 - 1)
-        j = np.clip((x[on, 1] / self.dx).astype(np.int64), 0, n2 - 1)
         code = np.where(P.kind[on] == FLUID, np.where(P.phase[on] == N, 3, 2),
                         np.where(np.any(P.u[on] != 0.0, axis=1), 4, 1))
-        img = np.zeros(n1 * n2)
-        np.maximum.at(img, i * n2 + j, code)
-        img = reductions.max_over_ranks(sim.comm, img).reshape(n1, n2)
+        # pixel coordinates with pixel centres at whole numbers
+        s = (x[on, 0] - lo) / self.dx - 0.5
+        t = x[on, 1] / self.dx - 0.5
+        i0, j0 = np.floor(s).astype(np.int64), np.floor(t).astype(np.int64)
+        fs, ft = s - i0, t - j0
+        weight = np.zeros((5, n1 * n2))
+        for di, dj, w in ((0, 0, (1 - fs) * (1 - ft)), (1, 0, fs * (1 - ft)),
+                          (0, 1, (1 - fs) * ft), (1, 1, fs * ft)):
+            i = i0 + di
+            j = (j0 + dj) % n2  # periodic along e2
+            ok = (i >= 0) & (i < n1)
+            np.add.at(weight, (code[ok], i[ok] * n2 + j[ok]), w[ok])
+        weight = reductions.sums_over_ranks(sim.comm, weight.ravel()).reshape(5, n1 * n2)
+        img = np.where(weight.max(axis=0) > 0, np.argmax(weight, axis=0), 0)
+        img = img.reshape(n1, n2).astype(float)
         if sim.rank == 0:
             c1 = lo + (np.arange(n1) + 0.5) * self.dx
             c2 = (np.arange(n2) + 0.5) * self.dx

@@ -8,7 +8,7 @@ from mpi4py import MPI
 from dsph.run import setup
 from tests.mpi.test_parallel import gathered, state
 from tests.mpi.test_restart import final_state, go, shared_dir  # noqa: F401 (a fixture)
-from tests.test_drainage import small
+from tests.test_drainage import small, tiny
 
 
 @pytest.mark.mpi(min_size=2)
@@ -83,3 +83,36 @@ def test_drainage_restart_on_two_ranks_is_bit_for_bit(shared_dir):  # noqa: F811
                                equal_nan=True), name
         assert (d / "split" / "profiles" / "profiles_00000160.csv").read_text() == (
             d / "straight" / "profiles" / "profiles_00000160.csv").read_text()
+
+
+@pytest.mark.mpi(min_size=2)
+def test_a_tiny_drainage_reaches_breakthrough_on_two_ranks(shared_dir):  # noqa: F811
+    """Breakthrough ends the run as a final result; S_w falls all the way; the non-wetting
+    volume in the sample grows at U_P L_H, within 10 % (at Ca = 0.1 the reservoir's fluid is
+    compressed by the barrier's entry pressure, 3.5 % of rho c^2, and the viscous drop)."""
+    comm = MPI.COMM_WORLD
+    d = shared_dir / "tiny"
+    cfg = tiny(output={"progress_interval": 1000.0, "diagnostics_interval": 2e-4})
+    summary = go(comm, cfg, d, None)
+    assert summary["stopped_by"] == "breakthrough" and summary["final"]
+    if comm.rank == 0:
+        rows = np.genfromtxt(d / "diagnostics.csv", delimiter=",", names=True)
+        s_w = rows["S_w"]
+        assert np.all(np.diff(s_w) <= 1e-3) and s_w[-1] < 0.2 < 0.7 < s_w[0]
+        pores = summary["sample"][0] * summary["sample"][1]  # no more than the sample
+        v_n = (rows["S_n"] - rows["S_n"][0])
+        rate = np.polyfit(rows["time"], v_n, 1)[0]
+        sample_fluid = _fluid_volume_of_sample(d, summary)
+        assert rate * sample_fluid == pytest.approx(
+            summary["piston_velocity"] * summary["sample"][1], rel=0.10)
+        assert sample_fluid < pores
+
+
+def _fluid_volume_of_sample(d, summary) -> float:
+    """N_f dx^2 of the sample at t = 0, from the first snapshot."""
+    import h5py
+
+    with h5py.File(d / "snapshots" / "snap_00000000.h5", "r") as f:
+        x, kind = f["position"][...], f["kind"][...]
+    inside = (kind == 0) & (x[:, 0] >= 0) & (x[:, 0] < summary["sample"][0])
+    return float(np.sum(inside)) * summary["resolution_dx"] ** 2
