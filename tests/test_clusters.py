@@ -2,6 +2,7 @@
 known answer, the minimum bounding boxes, and the Euler characteristic of simple shapes."""
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from dsph.analysis import clusters, euler
 from dsph.analysis.bounding_box import min_area_rectangle, min_volume_box
 from dsph.domain import Domain
 
+ROOT = Path(__file__).resolve().parents[1]
 DX = 1e-4
 W, N, S = 0, 1, 2
 P_N = 1000.0  # pressure of the non-wetting phase everywhere
@@ -169,6 +171,7 @@ def test_cluster_touching_the_reservoir_is_connected_and_left_out(drainage):
 def test_table_rows_name_every_column(drainage):
     scene, result = drainage
     rows = result.table.rows(scene.fluid_volume)
+    assert list(rows[0]) == clusters.ClusterTable.columns(2)
     assert [r["class"] for r in rows] == result.table.class_names
     assert {"id", "particles", "volume", "saturation", "centroid_x", "hull_ratio", "pc_bbox",
             "box_centre_y", "box_length_2", "box_axis_2_y"} <= set(rows[0])
@@ -331,3 +334,73 @@ def test_distributed_analysis_on_one_rank_is_the_serial_one():
     assert np.allclose(one.table.pc_bbox, serial.table.pc_bbox, rtol=1e-12)
     assert one.euler == serial.euler
     assert one.totals == pytest.approx(serial.totals, rel=1e-12)
+
+
+def test_bulk_mask_keeps_the_particles_away_from_the_other_fluid():
+    scene = drainage_scene()
+    bulk = clusters.no_other_fluid_within(scene.x, scene.phase, scene.domain, 2.0 * DX)
+    assert not bulk[scene.phase == S].any()
+    assert not bulk[scene.masks["film"]].any()  # one particle thick, n on both sides
+    t_all, t_bulk = scene.analyse().table, scene.analyse(bulk=bulk).table
+    k = row_of(t_bulk, scene, "cap")
+    assert 0 < t_bulk.box_w[k] < t_all.box_w[k] and 0 < t_bulk.box_n[k] < t_all.box_n[k]
+    assert t_bulk.pc_bbox[k] == pytest.approx(100.0, rel=1e-12)
+    # the blob's box holds no n particle 2 dx away from w: no P_C^bbox, not a class
+    k = row_of(t_bulk, scene, "blob")
+    assert t_bulk.box_n[k] == 0 and t_bulk.cls[k] == clusters.UNRESOLVED
+
+
+def test_cluster_files_have_a_header_and_strict_json(tmp_path, drainage):
+    import json
+
+    from dsph.io.clusters import write_cluster_csv, write_cluster_json
+
+    scene, result = drainage
+    write_cluster_csv(tmp_path / "c.csv", result.table, scene.fluid_volume)
+    lines = (tmp_path / "c.csv").read_text().splitlines()
+    assert lines[0].split(",") == clusters.ClusterTable.columns(2) and len(lines) == 5
+    empty = clusters.analyse(scene.x, scene.ids, scene.phase, scene.volume, scene.pressure,
+                             scene.domain, DX, scene.phase == W, scene.fluid_volume)
+    write_cluster_csv(tmp_path / "e.csv", empty.table, scene.fluid_volume)
+    assert (tmp_path / "e.csv").read_text().splitlines() == [lines[0]]
+    unresolved = scene.analyse(bulk=scene.phase != N)  # P_C^bbox NaN
+    write_cluster_json(tmp_path / "c.json", unresolved, scene.fluid_volume,
+                       {0: "w", 1: "n", 2: "s"}, step=3)
+    data = json.loads((tmp_path / "c.json").read_text())
+    assert data["step"] == 3 and data["euler"]["s"] == 4  # four fibres
+    assert data["clusters"][0]["pc_bbox"] is None
+
+
+def test_tool_reads_a_snapshot_and_its_case(tmp_path, capsys):
+    from mpi4py import MPI
+
+    from dsph.cases import make_case
+    from dsph.config import load
+    from dsph.io.snapshots import write_snapshot
+    from tests.test_tools import tool
+
+    cfg = load(ROOT / "runs" / "droplet.toml", ["droplet.resolution=8"])
+    (tmp_path / "case.toml").write_text(cfg.to_toml())
+    case = make_case(cfg)
+    dom, dx = case.domain(), case.dx
+    g = sites(40, 40)
+    x = np.asarray(dom.lo) + g * dx
+    r = distance(g, (20, 20))
+    phase = np.where(r < 10, N, W)
+    phase[r < 3] = W  # a w blob inside the n drop: disconnected
+    phase[(g.min(axis=1) < 3) | (g.max(axis=1) > 37)] = S  # the walls
+    pressure = np.where(phase == N, 10.0, 0.0)
+    n = len(x)
+    write_snapshot(tmp_path / "snapshots" / "snap_00000007.h5", MPI.COMM_SELF,
+                   {"time": 0.5, "step": 7, "dim": 2, "dx": dx, "h": 1.7 * dx,
+                    "kernel": "wendland_c4"},
+                   {"id": np.arange(n), "position": x, "velocity": np.zeros((n, 2)),
+                    "pressure": pressure, "density": np.full(n, 1000.0),
+                    "kind": (phase == S).astype(np.int8), "phase": phase.astype(np.int8)})
+    code = tool("clusters").main([str(tmp_path), "--reservoir-above", str(dom.hi[0] - 5 * dx),
+                                  "--csv", str(tmp_path / "c.csv")])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert "1 disconnected" in out and "cap 1 " in out
+    assert "Euler characteristic: w 1, n 0, s 0" in out  # annulus + blob, ring, frame
+    assert len((tmp_path / "c.csv").read_text().splitlines()) == 2

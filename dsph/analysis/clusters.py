@@ -43,7 +43,12 @@ from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from dsph.analysis.bounding_box import OrientedBox, bounding_box
 from dsph.analysis.euler import euler_characteristics
-from dsph.analysis.periodic import periodic_lengths, periodic_tree, wrap_into_box
+from dsph.analysis.periodic import (
+    into_tree_box,
+    periodic_lengths,
+    periodic_tree,
+    wrap_into_box,
+)
 from dsph.domain import Domain
 
 FILM, CAP, PENDULAR, UNRESOLVED, SPANNING = range(5)
@@ -441,30 +446,36 @@ class ClusterTable:
     def class_names(self) -> list[str]:
         return [CLASS_NAMES[c] for c in self.cls]
 
-    def rows(self, fluid_volume: float | None = None) -> list[dict[str, float | int | str]]:
-        """Plain rows for CSV / JSON: id, class, particles, volume (and saturation when the
-        fluid volume is given), centroid, hull, P_C^bbox, box."""
-        dim = self.centroid.shape[1] if self.centroid.ndim == 2 else 0
+    @property
+    def dim(self) -> int:
+        return self.centroid.shape[1]
+
+    @staticmethod
+    def columns(dim: int) -> list[str]:
+        """The names of a row's values (`rows`), for a table with or without rows."""
         ax = "xyz"[:dim]
+        return (["id", "class", "particles", "volume", "saturation"]
+                + [f"centroid_{a}" for a in ax]
+                + ["hull_volume", "hull_ratio", "pc_bbox", "box_n", "box_w"]
+                + [f"box_centre_{a}" for a in ax]
+                + [f"box_length_{i + 1}" for i in range(dim)]
+                + [f"box_axis_{i + 1}_{a}" for i in range(dim) for a in ax])
+
+    def rows(self, fluid_volume: float) -> list[dict[str, float | int | str]]:
+        """Plain rows for CSV / JSON: id, class, particles, volume, saturation (volume over
+        the fluid volume), centroid, hull, P_C^bbox, particles averaged in the box, box
+        centre, edge lengths and axes; the values in the order of `columns`."""
+        dim = self.dim
         out = []
         for k in range(len(self)):
-            row: dict[str, float | int | str] = {
-                "id": int(self.min_id[k]), "class": CLASS_NAMES[self.cls[k]],
-                "particles": int(self.particles[k]), "volume": float(self.volume[k])}
-            if fluid_volume is not None:
-                row["saturation"] = float(self.volume[k] / fluid_volume)
-            row.update({f"centroid_{a}": float(self.centroid[k, i]) for i, a in enumerate(ax)})
-            row.update({"hull_volume": float(self.hull_volume[k]),
-                        "hull_ratio": float(self.hull_ratio[k]),
-                        "pc_bbox": float(self.pc_bbox[k]),
-                        "box_n": int(self.box_n[k]), "box_w": int(self.box_w[k])})
-            row.update({f"box_centre_{a}": float(self.box_centre[k, i])
-                        for i, a in enumerate(ax)})
-            row.update({f"box_length_{i + 1}": float(self.box_lengths[k, i])
-                        for i in range(dim)})
-            row.update({f"box_axis_{i + 1}_{a}": float(self.box_axes[k, i, j])
-                        for i in range(dim) for j, a in enumerate(ax)})
-            out.append(row)
+            values = ([int(self.min_id[k]), CLASS_NAMES[self.cls[k]], int(self.particles[k]),
+                       float(self.volume[k]), float(self.volume[k] / fluid_volume)]
+                      + self.centroid[k].tolist()
+                      + [float(self.hull_volume[k]), float(self.hull_ratio[k]),
+                         float(self.pc_bbox[k]), int(self.box_n[k]), int(self.box_w[k])]
+                      + self.box_centre[k].tolist() + self.box_lengths[k].tolist()
+                      + self.box_axes[k].reshape(dim * dim).tolist())
+            out.append(dict(zip(self.columns(dim), values, strict=True)))
         return out
 
 
@@ -491,14 +502,33 @@ def totals(table: ClusterTable, clusters: int, connected_volume: float, fluid_vo
     S^t = V^t / V_f (S^F, S^C, S^P of §6.4, then the unresolved and spanning ones)."""
     disconnected = float(np.sum(table.volume))
     out: dict[str, float] = {
-        "clusters": clusters, "clusters_connected": clusters - len(table),
+        "clusters": int(clusters), "clusters_connected": int(clusters) - len(table),
         "clusters_disconnected": len(table),
-        "saturation_w_connected": connected_volume / fluid_volume,
+        "saturation_w_connected": float(connected_volume / fluid_volume),
         "saturation_w_disconnected": disconnected / fluid_volume}
     for code, name in enumerate(CLASS_NAMES):
         on = table.cls == code
         out[f"clusters_{name}"] = int(np.sum(on))
         out[f"saturation_{name}"] = float(np.sum(table.volume[on])) / fluid_volume
+    return out
+
+
+def no_other_fluid_within(x: np.ndarray, phase: np.ndarray, domain: Domain, radius: float,
+                          fluids: tuple[int, int] = (0, 1)) -> np.ndarray:
+    """Mask of the particles of the two fluids with no particle of the other fluid within
+    radius (minimum image): with radius k h, the bulk particles of `pc_va_bulk`
+    (two_phase.py), a `bulk` mask for P_C^bbox."""
+    xw, _ = wrap_into_box(x, domain)
+    out = np.zeros(len(x), dtype=bool)
+    for a, b in (fluids, fluids[::-1]):
+        mine, other = np.flatnonzero(phase == a), np.flatnonzero(phase == b)
+        if len(other) == 0:
+            out[mine] = True
+            continue
+        tree, origin, size = periodic_tree(xw[other], domain, radius)
+        q = into_tree_box(xw[mine] - origin, size, np.asarray(domain.periodic))
+        d, _ = tree.query(q, distance_upper_bound=radius)
+        out[mine] = ~(d <= radius)
     return out
 
 

@@ -36,9 +36,11 @@ def wrap_into_box(x: np.ndarray, domain: Domain) -> tuple[np.ndarray, np.ndarray
 
 def periodic_tree(xw: np.ndarray, domain: Domain, reach: float
                   ) -> tuple[cKDTree, np.ndarray, np.ndarray]:
-    """k-d tree of wrapped positions, periodic along the periodic axes (minimum image); along
-    walled axes the tree's box is wide enough never to wrap within `reach`. Returns the tree,
-    the origin subtracted from the positions and the tree's box."""
+    """k-d tree of wrapped positions, periodic along the periodic axes (minimum image). Along
+    walled axes the tree's box spans three times the domain (and the points) plus `reach`
+    either side, so that no distance between points of that span wraps. Returns the tree,
+    the origin subtracted from the positions and the tree's box (query points go through
+    `into_tree_box(q - origin, box, periodic)`)."""
     periodic = np.asarray(domain.periodic)
     length = np.asarray(domain.length, dtype=float)
     short = periodic & (length < 2.0 * reach)
@@ -46,10 +48,11 @@ def periodic_tree(xw: np.ndarray, domain: Domain, reach: float
         a = int(np.flatnonzero(short)[0])
         raise ValueError(f"the period {length[a]:g} along axis {a} is shorter than twice the "
                          f"reach {reach:g}: minimum images are not unique")
-    low = xw.min(axis=0) if len(xw) else np.zeros(domain.dim)
-    origin = np.where(periodic, np.asarray(domain.lo, dtype=float), low)
-    extent = np.ptp(xw, axis=0) if len(xw) else np.zeros(domain.dim)
-    size = np.where(periodic, length, 2.0 * extent + 4.0 * reach)
+    lo, hi = np.asarray(domain.lo, dtype=float), np.asarray(domain.hi, dtype=float)
+    if len(xw):
+        lo, hi = np.minimum(lo, xw.min(axis=0)), np.maximum(hi, xw.max(axis=0))
+    origin = np.where(periodic, np.asarray(domain.lo, dtype=float), lo - reach)
+    size = np.where(periodic, length, 3.0 * (hi - lo + 2.0 * reach))
     data = into_tree_box(xw - origin, size, periodic)
     return cKDTree(data, boxsize=size), origin, size
 
