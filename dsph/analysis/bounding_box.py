@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from scipy.spatial import ConvexHull
 
@@ -58,46 +59,35 @@ def bounding_box(points: np.ndarray) -> OrientedBox:
 def min_area_rectangle(points: np.ndarray) -> OrientedBox:
     """Minimum-area rectangle enclosing points (m, 2) that span the plane (Freeman &
     Shapira): the best of the rectangles aligned with the convex hull's edges."""
-    hull_pts = points[ConvexHull(points).vertices]
-    edges = np.roll(hull_pts, -1, axis=0) - hull_pts
-    # a rectangle at angle t is the one at t + pi/2: angles modulo pi/2, rounded, so that an
-    # axis-aligned edge gives 0 on every rank whatever its round-off
-    angles = np.mod(np.arctan2(edges[:, 1], edges[:, 0]), 0.5 * np.pi)
-    angles[angles > 0.5 * np.pi - 10.0**-ANGLE_DIGITS] = 0.0
-    angles = np.unique(np.round(angles, ANGLE_DIGITS))
-    along = np.stack([np.cos(angles), np.sin(angles)], axis=1)  # (k, 2)
-    across = np.stack([-np.sin(angles), np.cos(angles)], axis=1)
-    pa, pc = hull_pts @ along.T, hull_pts @ across.T  # (m, k)
-    area = np.ptp(pa, axis=0) * np.ptp(pc, axis=0)
-    best = int(np.flatnonzero(area <= area.min() * (1.0 + TIE))[0])  # smallest angle of ties
-    lo = np.array([pa[:, best].min(), pc[:, best].min()])
-    hi = np.array([pa[:, best].max(), pc[:, best].max()])
-    axes = np.stack([along[best], across[best]])
-    mid = 0.5 * (lo + hi)
-    return OrientedBox(centre=mid @ axes, axes=axes, half=0.5 * (hi - lo))
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    hull = _convex_hull_2d(pts)
+    if len(hull) < 3:
+        raise ValueError("the points of a bounding box must span the plane")
+    angle, lo_a, hi_a, lo_c, hi_c, _ = _min_rectangle(pts, hull)
+    return _rectangle(angle, np.array([lo_a, lo_c]), np.array([hi_a, hi_c]))
 
 
 def min_volume_box(points: np.ndarray) -> OrientedBox:
     """Smallest box enclosing points (m, 3) that span space with one face flush with a face
     of their convex hull (see the module docstring)."""
     hull = ConvexHull(points)
-    pts = points[hull.vertices]
+    pts = np.ascontiguousarray(points[hull.vertices], dtype=np.float64)
     normals = _distinct_directions(hull.equations[:, :3])
-    best: tuple[float, OrientedBox] | None = None
-    for n in normals:  # lexicographic order: the first of tied boxes wins
-        u, v = _plane_basis(n)
-        rect = min_area_rectangle(np.stack([pts @ u, pts @ v], axis=1))
-        height = pts @ n
-        box = OrientedBox(
-            centre=0.5 * (height.max() + height.min()) * n + rect.centre[0] * u
-            + rect.centre[1] * v,
-            axes=np.stack([n, rect.axes[0, 0] * u + rect.axes[0, 1] * v,
-                           rect.axes[1, 0] * u + rect.axes[1, 1] * v]),
-            half=np.array([0.5 * np.ptp(height), *rect.half]))
-        if best is None or box.volume < best[0] * (1.0 - TIE):
-            best = (box.volume, box)
-    assert best is not None
-    return best[1]
+    f, angle, lo_a, hi_a, lo_c, hi_c, h_lo, h_hi = _best_face_box(pts, normals)
+    n = normals[f]
+    u, v = _plane_basis(n)
+    rect = _rectangle(angle, np.array([lo_a, lo_c]), np.array([hi_a, hi_c]))
+    return OrientedBox(
+        centre=0.5 * (h_lo + h_hi) * n + rect.centre[0] * u + rect.centre[1] * v,
+        axes=np.stack([n, rect.axes[0, 0] * u + rect.axes[0, 1] * v,
+                       rect.axes[1, 0] * u + rect.axes[1, 1] * v]),
+        half=np.array([0.5 * (h_hi - h_lo), *rect.half]))
+
+
+def _rectangle(angle: float, lo: np.ndarray, hi: np.ndarray) -> OrientedBox:
+    """The rectangle [lo, hi] in the frame rotated by angle."""
+    axes = np.array([[np.cos(angle), np.sin(angle)], [-np.sin(angle), np.cos(angle)]])
+    return OrientedBox(centre=(0.5 * (lo + hi)) @ axes, axes=axes, half=0.5 * (hi - lo))
 
 
 def _distinct_directions(normals: np.ndarray) -> np.ndarray:
@@ -108,13 +98,134 @@ def _distinct_directions(normals: np.ndarray) -> np.ndarray:
     sign = np.sign(n[np.arange(len(n)), first])
     n = np.round(n * sign[:, None], ANGLE_DIGITS) + 0.0  # + 0.0: no negative zeros
     n = np.unique(n, axis=0)
-    return n / np.linalg.norm(n, axis=1)[:, None]
+    return np.ascontiguousarray(n / np.linalg.norm(n, axis=1)[:, None])
 
 
 def _plane_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    u, v = np.empty(3), np.empty(3)
+    _plane_basis_into(n, u, v)
+    return u, v
+
+
+# Kernels (numba: a 3D box measures a rectangle for each of tens to hundreds of hull faces).
+
+@numba.njit(cache=True)
+def _plane_basis_into(n, u, v):
     """Two unit vectors spanning the plane normal to n, from the axis least aligned with n."""
+    k = 0
+    for a in range(1, 3):
+        if abs(n[a]) < abs(n[k]):
+            k = a
     e = np.zeros(3)
-    e[int(np.argmin(np.abs(n)))] = 1.0
-    u = np.cross(n, e)
-    u /= np.linalg.norm(u)
-    return u, np.cross(n, u)
+    e[k] = 1.0
+    u[0] = n[1] * e[2] - n[2] * e[1]
+    u[1] = n[2] * e[0] - n[0] * e[2]
+    u[2] = n[0] * e[1] - n[1] * e[0]
+    norm = np.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+    for a in range(3):
+        u[a] /= norm
+    v[0] = n[1] * u[2] - n[2] * u[1]
+    v[1] = n[2] * u[0] - n[0] * u[2]
+    v[2] = n[0] * u[1] - n[1] * u[0]
+
+
+@numba.njit(cache=True)
+def _turn(p, a, b, c):
+    return (p[b, 0] - p[a, 0]) * (p[c, 1] - p[a, 1]) - (p[b, 1] - p[a, 1]) * (p[c, 0] - p[a, 0])
+
+
+@numba.njit(cache=True)
+def _convex_hull_2d(p):
+    """Vertices of the convex hull of p (m, 2), counter-clockwise from the lowest (x, y),
+    collinear points left out (Andrew's monotone chain): the same for the same point set in
+    any order."""
+    m = p.shape[0]
+    by_y = np.argsort(p[:, 1], kind="mergesort")
+    order = by_y[np.argsort(p[by_y, 0], kind="mergesort")]
+    hull = np.empty(2 * m + 1, dtype=np.int64)
+    k = 0
+    for i in range(m):
+        while k >= 2 and _turn(p, hull[k - 2], hull[k - 1], order[i]) <= 0.0:
+            k -= 1
+        hull[k] = order[i]
+        k += 1
+    lower = k + 1
+    for i in range(m - 2, -1, -1):
+        while k >= lower and _turn(p, hull[k - 2], hull[k - 1], order[i]) <= 0.0:
+            k -= 1
+        hull[k] = order[i]
+        k += 1
+    return hull[:max(k - 1, 1)]
+
+
+@numba.njit(cache=True)
+def _min_rectangle(p, hull):
+    """(angle, lo and hi along the angle's direction, lo and hi across it, area) of the
+    smallest rectangle aligned with an edge of the hull. Angles are taken modulo pi/2 and
+    rounded (ANGLE_DIGITS), so that an axis-aligned edge gives 0 whatever its round-off; of
+    areas within TIE of the smallest, the smallest angle wins."""
+    h = hull.size
+    quarter = 0.5 * np.pi
+    scale = 10.0**ANGLE_DIGITS
+    angles = np.empty(h)
+    areas = np.empty(h)
+    extents = np.empty((h, 4))
+    for e in range(h):
+        a, b = hull[e], hull[(e + 1) % h]
+        t = np.arctan2(p[b, 1] - p[a, 1], p[b, 0] - p[a, 0])
+        t = t - np.floor(t / quarter) * quarter
+        if t > quarter - 1.0 / scale:
+            t = 0.0
+        t = np.rint(t * scale) / scale
+        c, s = np.cos(t), np.sin(t)
+        lo_a = lo_c = np.inf
+        hi_a = hi_c = -np.inf
+        for q in range(h):
+            x, y = p[hull[q], 0], p[hull[q], 1]
+            along, across = c * x + s * y, c * y - s * x
+            lo_a, hi_a = min(lo_a, along), max(hi_a, along)
+            lo_c, hi_c = min(lo_c, across), max(hi_c, across)
+        angles[e] = t
+        areas[e] = (hi_a - lo_a) * (hi_c - lo_c)
+        extents[e, 0], extents[e, 1], extents[e, 2], extents[e, 3] = lo_a, hi_a, lo_c, hi_c
+    smallest = areas.min()
+    best = -1
+    for e in range(h):
+        if areas[e] <= smallest * (1.0 + TIE) and (best < 0 or angles[e] < angles[best]):
+            best = e
+    return (angles[best], extents[best, 0], extents[best, 1], extents[best, 2],
+            extents[best, 3], areas[best])
+
+
+@numba.njit(cache=True)
+def _best_face_box(pts, normals):
+    """(face, angle, lo/hi along, lo/hi across, lo/hi along the normal) of the smallest box
+    with a face normal to one of normals (lexicographic order: of volumes within TIE of the
+    smallest, the first normal wins)."""
+    f_count = normals.shape[0]
+    m = pts.shape[0]
+    volumes = np.empty(f_count)
+    rects = np.empty((f_count, 5))
+    heights = np.empty((f_count, 2))
+    u, v = np.empty(3), np.empty(3)
+    proj = np.empty((m, 2))
+    for f in range(f_count):
+        n = normals[f]
+        _plane_basis_into(n, u, v)
+        h_lo, h_hi = np.inf, -np.inf
+        for q in range(m):
+            proj[q, 0] = pts[q, 0] * u[0] + pts[q, 1] * u[1] + pts[q, 2] * u[2]
+            proj[q, 1] = pts[q, 0] * v[0] + pts[q, 1] * v[1] + pts[q, 2] * v[2]
+            height = pts[q, 0] * n[0] + pts[q, 1] * n[1] + pts[q, 2] * n[2]
+            h_lo, h_hi = min(h_lo, height), max(h_hi, height)
+        angle, lo_a, hi_a, lo_c, hi_c, area = _min_rectangle(proj, _convex_hull_2d(proj))
+        volumes[f] = area * (h_hi - h_lo)
+        rects[f, 0], rects[f, 1], rects[f, 2], rects[f, 3], rects[f, 4] = (angle, lo_a, hi_a,
+                                                                            lo_c, hi_c)
+        heights[f, 0], heights[f, 1] = h_lo, h_hi
+    smallest = volumes.min()
+    best = 0
+    while volumes[best] > smallest * (1.0 + TIE):
+        best += 1
+    return (best, rects[best, 0], rects[best, 1], rects[best, 2], rects[best, 3],
+            rects[best, 4], heights[best, 0], heights[best, 1])

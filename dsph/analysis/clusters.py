@@ -33,7 +33,7 @@ bit for bit.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -60,32 +60,44 @@ FILM_RATIO = 0.1  # critical hull ratio of (6.7)
 def pairs_within(xw: np.ndarray, domain: Domain, radius: float
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Pairs (i < j) of wrapped positions at most `radius` apart (minimum image), and the
-    image m (pairs, dim) of each: x_j + m L - x_i is their minimum-image displacement."""
+    image m (pairs, dim) of each (int8): x_j + m L - x_i is their minimum-image displacement."""
     tree, _, _ = periodic_tree(xw, domain, radius)
-    pairs = tree.query_pairs(radius, output_type="ndarray").astype(np.int64)
-    i, j = pairs[:, 0], pairs[:, 1]
-    m = np.zeros((len(i), domain.dim), dtype=np.int64)
+    pairs = tree.query_pairs(radius, output_type="ndarray")
+    i, j = pairs[:, 0].astype(np.int64), pairs[:, 1].astype(np.int64)
+    return i, j, minimum_images(xw, i, j, domain)
+
+
+def minimum_images(xw: np.ndarray, i: np.ndarray, j: np.ndarray, domain: Domain
+                   ) -> np.ndarray:
+    """m (int8, (len(i), dim)) with x_j + m L - x_i the minimum image of x_j - x_i."""
+    m = np.zeros((len(i), domain.dim), dtype=np.int8)
     for a in np.flatnonzero(domain.periodic):
-        m[:, a] = -np.rint((xw[j, a] - xw[i, a]) / domain.length[a]).astype(np.int64)
-    return i, j, m
+        m[:, a] = -np.rint((xw[j, a] - xw[i, a]) / domain.length[a])
+    return m
 
 
 # ------------------------------------------------------------------ graph with images
-def components_with_images(n: int, i: np.ndarray, j: np.ndarray, m: np.ndarray
+EdgeImages = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+def components_with_images(n: int, i: np.ndarray, j: np.ndarray, m: np.ndarray,
+                           edge_images: EdgeImages | None = None
                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Connected components of n nodes joined by edges (i, j) that carry an image m: the
     images phi (n, dim) of the nodes must satisfy phi_j - phi_i = m on every edge.
 
-    Returns labels (n,) (components numbered by their lowest node), phi relative to each
-    component's lowest node (along a breadth-first tree) and, per component, whether some edge
-    disagrees with the tree: the component wraps round a periodic axis."""
+    edge_images(p, v), if given, is m of the edges (p, v) (what the tree needs, e.g. from
+    positions); otherwise it is looked up among (i, j, m). Returns labels (n,) (components
+    numbered by their lowest node), phi (int64) relative to each component's lowest node
+    (along a breadth-first tree) and, per component, whether some edge disagrees with the
+    tree: the component wraps round a periodic axis."""
     dim = m.shape[1]
     if n == 0:
         return (np.zeros(0, dtype=np.int64), np.zeros((0, dim), dtype=np.int64),
                 np.zeros(0, dtype=bool))
-    ones = np.ones(len(i), dtype=np.int8)
-    graph = coo_matrix((ones, (i, j)), shape=(n, n)).tocsr()
+    graph = coo_matrix((np.ones(len(i), dtype=np.int8), (i, j)), shape=(n, n)).tocsr()
     ncomp, labels = connected_components(graph, directed=False)
+    del graph
     labels = labels.astype(np.int64)
     roots = np.unique(labels, return_index=True)[1]
     # a super-root (node n) joined to each component's lowest node: one breadth-first search
@@ -94,39 +106,40 @@ def components_with_images(n: int, i: np.ndarray, j: np.ndarray, m: np.ndarray
     cols = np.concatenate([j, roots])
     tree_graph = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)),
                             shape=(n + 1, n + 1)).tocsr()
+    del rows, cols
     _, pred = breadth_first_order(tree_graph, n, directed=False, return_predecessors=True)
+    del tree_graph
     pred = pred.astype(np.int64)
     pred[n] = n
     step = np.zeros((n + 1, dim), dtype=np.int64)
-    step[:n] = _tree_edge_images(pred[:n], n, i, j, m)
+    inner = np.flatnonzero(pred[:n] != n)
+    if edge_images is None:
+        step[inner] = _looked_up_images(pred[inner], inner, n, i, j, m)
+    else:
+        step[inner] = edge_images(pred[inner], inner)
     # pointer jumping: phi_v = sum of the edge images on the tree path from the root to v
     anc = pred
     while np.any(anc != n):
         step += step[anc]
         anc = anc[anc]
     phi = step[:n]
-    bad = np.any(phi[j] - phi[i] != m, axis=1)
+    bad = np.zeros(len(i), dtype=bool)
+    for a in range(dim):
+        bad |= phi[j, a] - phi[i, a] != m[:, a]
     wraps = np.zeros(ncomp, dtype=bool)
     wraps[labels[i[bad]]] = True
     return labels, phi, wraps
 
 
-def _tree_edge_images(parent: np.ndarray, n: int, i: np.ndarray, j: np.ndarray,
-                      m: np.ndarray) -> np.ndarray:
-    """Image of each tree edge parent[v] -> v: m of edge (i, j) forwards, -m backwards; 0
-    from the super-root n."""
+def _looked_up_images(parent: np.ndarray, child: np.ndarray, n: int, i: np.ndarray,
+                      j: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """m of the edges parent -> child among (i, j, m): forwards m, backwards -m."""
     width = n + 1
     keys = np.concatenate([i * width + j, j * width + i])
-    values = np.concatenate([m, -m])
+    values = np.concatenate([m, -m]).astype(np.int64)
     order = np.argsort(keys, kind="stable")
-    keys, values = keys[order], values[order]
-    v = np.arange(len(parent), dtype=np.int64)
-    out = np.zeros((len(parent), m.shape[1]), dtype=np.int64)
-    inner = parent != n
-    if len(keys):
-        at = np.searchsorted(keys, parent[inner] * width + v[inner])
-        out[inner] = values[at]
-    return out
+    at = np.searchsorted(keys[order], parent * width + child)
+    return values[order[at]]
 
 
 def group(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -571,7 +584,9 @@ def analyse(x: np.ndarray, ids: np.ndarray, phase: np.ndarray, volume: np.ndarra
     w = np.flatnonzero(phase == wetting)
     xw, k0 = xw_all[w], k0_all[w]
     i, j, m = pairs_within(xw, domain, connection * dx)
-    labels, phi, wraps = components_with_images(len(w), i, j, m)
+    labels, phi, wraps = components_with_images(
+        len(w), i, j, m, lambda p, v: minimum_images(xw, p, v, domain))
+    del i, j, m
     images = k0 + phi
     sums = ClusterSums.of_particles(labels, ids[w], volume[w], xw, images, reservoir[w])
     disc = Disconnected.of_sums(sums, wraps[sums.cluster], domain)
