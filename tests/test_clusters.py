@@ -310,9 +310,14 @@ def test_euler_characteristic_in_3d():
     assert chi_of(ring < 2.5, (True,) * 3) == 0  # the same inside a periodic box
 
 
-def test_voxels_need_a_whole_number_of_dx():
+def test_voxels_need_a_whole_number_of_dx_unless_no_phase_is_asked_for():
+    g = sites(10, 10)
+    domain = Domain((0.0, 0.0), (10.5 * DX, 10 * DX), (False, True))
+    scene = Scene(g, np.where(g[:, 0] < 3, W, N), np.full(len(g), P_N), domain, 99, {})
     with pytest.raises(ValueError, match="whole number"):
-        euler.voxel_counts(Domain((0.0, 0.0), (10.5 * DX, 10 * DX), (True, True)), DX)
+        scene.analyse()
+    result = scene.analyse(euler_phases=())
+    assert result.euler == {} and result.table.cls.tolist() == [clusters.SPANNING]
 
 
 def test_distributed_analysis_on_one_rank_is_the_serial_one():

@@ -572,7 +572,8 @@ def analyse(x: np.ndarray, ids: np.ndarray, phase: np.ndarray, volume: np.ndarra
             film_ratio: float = FILM_RATIO, euler_phases: Sequence[int] | None = None
             ) -> ClusterAnalysis:
     """The clusters of phase `wetting` among all particles of a snapshot (serial), and the
-    Euler characteristics of the phases `euler_phases` (all codes present by default).
+    Euler characteristics of the phases `euler_phases` (all codes present by default, none
+    for an empty sequence).
 
     x (n, dim) positions, ids (global particle ids), phase codes, volume V = 1 / n_i,
     pressure; reservoir: mask of the particles in the wetting reservoir's region; bulk: mask
@@ -598,7 +599,8 @@ def analyse(x: np.ndarray, ids: np.ndarray, phase: np.ndarray, volume: np.ndarra
     table = ClusterTable.build(disc, geometry, sums_n, sums_w, film_ratio)
     connected = float(np.sum(sums.volume[sums.reservoir > 0]))
     return ClusterAnalysis(table, totals(table, len(sums.cluster), connected, fluid_volume),
-                           euler_characteristics(x, phase, domain, dx, euler_phases))
+                           {} if euler_phases is not None and len(euler_phases) == 0
+                           else euler_characteristics(x, phase, domain, dx, euler_phases))
 
 
 def hull_inputs(disc: Disconnected, labels: np.ndarray, xw: np.ndarray, images: np.ndarray,

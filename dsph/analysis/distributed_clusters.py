@@ -77,47 +77,57 @@ def analyse_distributed(comm: MPI.Comm, slabs: Slabs, domain: Domain, x: np.ndar
                         reach: float = euler.REACH) -> ClusterAnalysis:
     """`clusters.analyse` and `euler.euler_characteristics` of the particles all ranks own
     (collective): the arguments are this rank's owned particles (as in clusters.analyse);
-    every rank returns the whole table, totals and Euler characteristics."""
+    every rank returns the whole table, totals and Euler characteristics (of the phases
+    `euler_phases`: all codes present by default, none for an empty sequence)."""
     check_inputs(x, ids, phase, volume, pressure, reservoir, bulk, domain, dx, fluid_volume,
                  connection)
     excess = comm_clusters.owned_excess(comm, x, slabs, domain)
     width = MARGIN * max(connection * dx + excess, (1.0 + reach) * dx)
     halo = comm_clusters.HaloCopies(comm, x, slabs, domain, width)
     halo_phase = halo.send(np.asarray(phase, dtype=np.int64))
-
     w = np.flatnonzero(phase == wetting)
     labelling = label_across_ranks(comm, halo, x, w, halo_phase == wetting, connection * dx)
     xw_all, k0_all = wrap_into_box(x, domain)
-    xw = xw_all[w]
-    images = k0_all[w] + labelling.images
-    cluster = labelling.cluster
+    xw, images = xw_all[w], k0_all[w] + labelling.images
 
-    parts = ClusterSums.of_particles(cluster, ids[w], volume[w], xw, images, reservoir[w])
-    ints, floats = parts.to_rows()
-    got = comm_clusters.rows_to_owners(comm, labelling.owner[parts.cluster], ints, floats)
-    sums = ClusterSums.combine(ClusterSums.from_rows(*got, domain.dim))
-    mine = Disconnected.of_sums(sums, labelling.wraps[sums.cluster], domain)
-    disc = Disconnected.from_rows(*comm_clusters.allgather_rows(comm, *mine.to_rows()),
-                                  domain.dim)
-
-    cand_cluster, cand_xw, cand_k = hull_inputs(disc, cluster, xw, images, domain)
-    got_ints, got_xw = comm_clusters.rows_to_owners(
-        comm, labelling.owner[cand_cluster], np.column_stack([cand_cluster, cand_k]), cand_xw)
-    own_geometry = Geometry.of_candidates(
-        got_ints[:, 0], canonical_positions(got_xw, got_ints[:, 1:], domain), dx, domain)
-    geometry = Geometry.from_rows(*comm_clusters.allgather_rows(comm, *own_geometry.to_rows()),
-                                  domain.dim).aligned_to(disc.cluster)
-
+    sums = sums_at_owners(comm, labelling, ids[w], volume[w], xw, images, reservoir[w])
+    disc = Disconnected.from_rows(*comm_clusters.allgather_rows(comm, *Disconnected.of_sums(
+        sums, labelling.wraps[sums.cluster], domain).to_rows()), domain.dim)
+    geometry = geometry_at_owners(comm, disc, labelling, xw, images, dx, domain)
     sums_n, sums_w = pressure_sums(geometry, xw_all, volume, pressure, phase, bulk, domain,
                                    wetting, non_wetting)
-    boxes = sums_over_ranks(comm, np.concatenate([sums_n.ravel(), sums_w.ravel()]))
-    sums_n, sums_w = boxes[:sums_n.size].reshape(-1, 3), boxes[sums_n.size:].reshape(-1, 3)
+    both = sums_over_ranks(comm, np.concatenate([sums_n.ravel(), sums_w.ravel()]))
+    sums_n, sums_w = both[:sums_n.size].reshape(-1, 3), both[sums_n.size:].reshape(-1, 3)
     table = ClusterTable.build(disc, geometry, sums_n, sums_w, film_ratio)
     connected = sum_over_ranks(comm, float(np.sum(sums.volume[sums.reservoir > 0])))
-    result = totals(table, labelling.clusters, connected, fluid_volume)
-    chis = euler_distributed(comm, slabs, domain, x, phase, halo, halo_phase, dx,
-                             euler_phases, reach)
-    return ClusterAnalysis(table, result, chis)
+    chis = {} if euler_phases is not None and len(euler_phases) == 0 else euler_distributed(
+        comm, slabs, domain, x, phase, halo, halo_phase, dx, euler_phases, reach)
+    return ClusterAnalysis(table, totals(table, labelling.clusters, connected, fluid_volume),
+                           chis)
+
+
+def sums_at_owners(comm: MPI.Comm, labelling: Labelling, ids: np.ndarray, volume: np.ndarray,
+                   xw: np.ndarray, images: np.ndarray, reservoir: np.ndarray) -> ClusterSums:
+    """The sums over every rank's particles of the clusters this rank owns."""
+    parts = ClusterSums.of_particles(labelling.cluster, ids, volume, xw, images, reservoir)
+    ints, floats = parts.to_rows()
+    got = comm_clusters.rows_to_owners(comm, labelling.owner[parts.cluster], ints, floats)
+    return ClusterSums.combine(ClusterSums.from_rows(*got, xw.shape[1]))
+
+
+def geometry_at_owners(comm: MPI.Comm, disc: Disconnected, labelling: Labelling,
+                       xw: np.ndarray, images: np.ndarray, dx: float, domain: Domain
+                       ) -> Geometry:
+    """Hull and box of every disconnected cluster (rows aligned with disc), each built by
+    its owner from the hull candidates of every rank's part, then gathered on every rank."""
+    cluster, cand_xw, cand_k = hull_inputs(disc, labelling.cluster, xw, images, domain)
+    got_ints, got_xw = comm_clusters.rows_to_owners(
+        comm, labelling.owner[cluster], np.column_stack([cluster, cand_k]), cand_xw)
+    mine = Geometry.of_candidates(got_ints[:, 0],
+                                  canonical_positions(got_xw, got_ints[:, 1:], domain), dx,
+                                  domain)
+    return Geometry.from_rows(*comm_clusters.allgather_rows(comm, *mine.to_rows()),
+                              domain.dim).aligned_to(disc.cluster)
 
 
 class Labelling:
