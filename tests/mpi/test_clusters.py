@@ -15,7 +15,7 @@ from dsph.analysis.distributed_clusters import analyse_distributed, analyse_simu
 from dsph.config import load
 from dsph.domain import Domain
 from dsph.kinds import FLUID
-from dsph.parallel.decomposition import equal_slabs
+from dsph.parallel.decomposition import Slabs, equal_slabs
 from dsph.run import setup
 from tests.test_clusters import DX, drainage_scene
 
@@ -41,14 +41,14 @@ def random_scene(shape, seed, threshold, smoothing=2.0):
             "sites": sites * DX}
 
 
-def serial_and_distributed(comm, scene, axis, reservoir):
+def serial_and_distributed(comm, scene, axis, reservoir, slabs=None):
     """clusters.analyse of all particles and analyse_distributed with each rank owning the
-    particles whose lattice site lies in its slab."""
+    particles whose lattice site lies in its slab (equal slabs unless given)."""
     dom = scene["domain"]
     fluid_volume = float(np.sum(scene["volume"][scene["phase"] != 2]))
     args = (scene["x"], scene["ids"], scene["phase"], scene["volume"], scene["pressure"])
     serial = clusters.analyse(*args, dom, DX, reservoir, fluid_volume)
-    slabs = equal_slabs(dom, axis, comm.Get_size(), DX, 4 * DX)
+    slabs = slabs or equal_slabs(dom, axis, comm.Get_size(), DX, 4 * DX)
     mine = slabs.owner(scene["sites"][:, axis]) == comm.Get_rank()
     parallel = analyse_distributed(comm, slabs, dom, *(a[mine] for a in args), DX,
                                    reservoir[mine], fluid_volume)
@@ -110,6 +110,19 @@ def test_random_scene_cut_by_slab_and_periodic_faces_two_ranks_equal_serial(
     # the set exercises what it should: clusters on both sides of a face, several classes
     assert len(serial.table) >= 10
     assert len(set(serial.table.cls.tolist())) >= 2
+
+
+@pytest.mark.mpi(min_size=2)
+def test_slab_faces_off_the_lattice_two_ranks_equal_serial():
+    # rebalanced faces fall between lattice columns anywhere: voxels go by their centres
+    comm = MPI.COMM_WORLD
+    scene = random_scene((90, 60), 4, 0.6)
+    lo, hi = scene["domain"].lo[0], scene["domain"].hi[0]
+    n = comm.Get_size()
+    slabs = Slabs(axis=0, bounds=lo + (hi - lo) * np.r_[0.0, (np.arange(1, n) + 0.37) / n, 1.0])
+    reservoir = np.zeros(len(scene["x"]), dtype=bool)
+    serial, parallel = serial_and_distributed(comm, scene, 0, reservoir, slabs)
+    assert_same(serial, parallel, scene["domain"])
 
 
 @pytest.mark.mpi(min_size=2)
