@@ -46,9 +46,11 @@ from typing import Any
 import numpy as np
 
 from dsph.analysis import measures, two_phase
+from dsph.analysis.distributed_clusters import analyse_simulation
 from dsph.cases.base import Case, InitialParticles
 from dsph.domain import Domain
 from dsph.geometry.lattice import lattice_in_slab
+from dsph.io.clusters import write_cluster_csv, write_cluster_json
 from dsph.parallel import reductions
 from dsph.particles import FLUID, WALL
 from dsph.schema import ConfigError, Derived, Key, at_least, positive
@@ -405,14 +407,32 @@ class Drainage(Case):
         pre = pressure_profile(sim.comm, P, pressure, self.x_piston_up, self.x_piston_down,
                                self.L_W / PRESSURE_SLICES)
         picture = self.phase_picture(sim)
+        clusters, fluid_volume = self.wetting_clusters(sim)
         if sim.rank != 0:
             return
+        (outdir / "clusters").mkdir(exist_ok=True)
+        write_cluster_csv(outdir / "clusters" / f"clusters_{sim.step:08d}.csv", clusters.table,
+                          fluid_volume)
+        write_cluster_json(outdir / "clusters" / f"totals_{sim.step:08d}.json", clusters,
+                           fluid_volume, {W: "w", N: "n", S: "s"}, time=sim.time,
+                           step=sim.step)
         (outdir / "profiles").mkdir(exist_ok=True)
         write_profiles(outdir / "profiles" / f"profiles_{sim.step:08d}.csv", sim.time, sat,
                        pre)
         (outdir / "pictures").mkdir(exist_ok=True)
         save_phase_picture(outdir / "pictures" / f"phases_{sim.step:08d}.png", picture,
                            f"t = {sim.time:.4g} s, S_w = {sat['S_w_sample']:.3f}")
+
+    def wetting_clusters(self, sim):
+        """The hydraulically disconnected wetting clusters (§6.4, docs/clusters.md): those of
+        the w particles not joined to the wetting reservoir's, classified by (6.7), and the
+        sample's fluid volume their saturations refer to (collective)."""
+        P = sim.particles
+        nd = sim.state_fields().number_density
+        in_sample = (P.kind == FLUID) & (P.x[:, 0] >= 0.0) & (P.x[:, 0] < self.L_W)
+        fluid_volume = reductions.sum_over_ranks(sim.comm, float(np.sum(1.0 / nd[in_sample])))
+        analysis = analyse_simulation(sim, P.x[:, 0] > self.x_w_res, fluid_volume)
+        return analysis, fluid_volume
 
     def phase_picture(self, sim) -> np.ndarray:
         """Pixel codes (one pixel per lattice site of the e1-e2 plane, in 3D of the slice one
