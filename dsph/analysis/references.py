@@ -1,4 +1,5 @@
-"""Published Stokes-flow permeabilities of periodic arrays, for validation.
+"""Published values for validation: Stokes-flow permeabilities of periodic arrays, and the
+thesis' Table 6.1 (drainage microstructures).
 
 - Zick & Homsy (1982), J. Fluid Mech. 115, 13-26, Table 2: simple cubic arrays of spheres,
   drag K(c) at solid fraction c with F = 6 pi mu a K q per sphere, so k = D^2 / (18 c K).
@@ -43,3 +44,15 @@ def square_cylinders_k_over_d2(porosity: float) -> float | None:
     c = 1.0 - porosity
     F = _log_interp(c, SANGANI_ACRIVOS_SQUARE)
     return None if F is None else math.pi / (4.0 * c * F)
+
+
+#: Thesis Table 6.1 (§6.2.2): the drainage microstructures A, B, C, 20 x 15 mm [SI units];
+#: k_I from single-phase flow simulations.
+THESIS_TABLE_6_1 = {
+    "A": {"m_N": 0.42e-3, "v_N": 0.14e-3, "m_F": 1.63e-3, "v_F": 0.20e-3, "porosity": 0.455,
+          "k_I": 4.41e-9, "count": 88},
+    "B": {"m_N": 0.41e-3, "v_N": 0.15e-3, "m_F": 1.61e-3, "v_F": 0.34e-3, "porosity": 0.460,
+          "k_I": 4.55e-9, "count": 85},
+    "C": {"m_N": 0.41e-3, "v_N": 0.21e-3, "m_F": 1.60e-3, "v_F": 0.44e-3, "porosity": 0.443,
+          "k_I": 4.55e-9, "count": 86},
+}

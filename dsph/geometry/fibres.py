@@ -1,23 +1,20 @@
-"""Periodic 2D packings of fibres (discs in the transverse plane), thesis §5.2.
+"""2D packings of fibres (discs in the transverse plane), thesis §5.2 and §6.2.2.
 
 Square arrays: one fibre of diameter D = L sqrt(4 c / pi) per square cell of side L at solid
 fraction c.
 
-Random packings: N fibres in a periodic box S1 x S2, diameters fixed or drawn from a normal
-distribution (mean, standard deviation; non-positive draws are redrawn), no two fibres closer
-than a minimum gap g (surface to surface). Algorithm, seeded and repeatable:
-  1. N from the target porosity (fixed diameter: N = round((1 - phi) S1 S2 / (pi D^2 / 4));
-     drawn diameters: draw until the solid area reaches (1 - phi) S1 S2), or N as given;
-  2. centres uniformly at random;
-  3. overlap removal: every pair whose surfaces are closer than g is pushed apart along the
-     line of centres, each fibre by half the missing distance (slightly over-relaxed), on the
-     periodic (minimum image) box, until no pair violates the gap. This soft-disc relaxation
-     reaches area fractions beyond random sequential addition's jamming limit (0.547), which
-     the Narvaez domain (0.3627 solid, gap r/2, i.e. 0.567 with the gap) needs.
-The exact porosity is 1 - sum(pi D_i^2 / 4) / (S1 S2), reported next to the discretised one.
+Random packings: N fibres in a box S1 x S2, periodic along both axes (chapter 5) or along e2
+only (the drainage sample of §6.2.2, bounded along e1 by the reservoirs), diameters fixed or
+drawn from a normal distribution, no two fibres closer than a minimum gap g (surface to
+surface), by the soft-disc relaxation of `dsph.geometry.packing` (the same code packs the
+spheres of `dsph.geometry.sphere_packing.random_sphere_packing`). With a target porosity the
+diameters are shifted together so that the exact porosity 1 - sum(pi D_i^2 / 4) / (S1 S2) is
+the target; it is reported next to the discretised one.
 
 Narvaez et al. (2013) domain as the preset "narvaez": S2 = 0.4 S1, 266 equal fibres,
 porosity 0.6373, minimum pore throat r/2 (g = D/4).
+
+Drainage samples A, B, C (thesis Table 6.1; `drainage_sample`): see DRAINAGE.
 """
 
 from __future__ import annotations
@@ -25,72 +22,24 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.spatial import cKDTree
 
-from dsph.geometry.microstructure import GeometryError, Microstructure
+from dsph.geometry.microstructure import GeometryError
+from dsph.geometry.packing import GrainPacking, random_grains
 
 NARVAEZ = {"aspect": 0.4, "count": 266, "porosity": 0.6373, "min_gap": 0.25}
 
 
-class FibrePacking(Microstructure):
-    """Discs (centres, diameters) in the periodic box [0, S1) x [0, S2)."""
-
-    length_scale_name = "D"
+class FibrePacking(GrainPacking):
+    """Discs (centres, diameters) in the box [0, S1) x [0, S2), periodic along both axes
+    unless `periodic` says otherwise."""
 
     def __init__(self, centres: np.ndarray, diameters: np.ndarray,
-                 box: tuple[float, float]) -> None:
-        self.centres = np.asarray(centres, dtype=float)
-        self.diameters = np.asarray(diameters, dtype=float)
-        self.box = (float(box[0]), float(box[1]))
-        self.lo = (0.0, 0.0)
-        self.hi = self.box
-        self.sample_lo, self.sample_hi = self.lo, self.hi
-        self.periodic = (True, True)
-        area = self.box[0] * self.box[1]
-        self.porosity = 1.0 - float(np.sum(np.pi * self.diameters**2 / 4.0)) / area
-        self.length_scale = float(np.mean(self.diameters))
-        if self.porosity <= 0.0:
-            raise GeometryError("the fibres cover the whole box: no pore space")
-        self._tree = cKDTree(self.centres % self.box, boxsize=self.box)
-        self._reach = float(self.diameters.max())
-
-    def signed_distance(self, x: np.ndarray, depth: float = math.inf) -> np.ndarray:
-        """Minimum over fibres of |x - c| - D/2 (minimum image). Only fibres whose centre is
-        closer than (nearest centre distance - its radius + largest radius) can hold the
-        nearest surface; the k nearest centres cover them almost always, and the few points
-        where they might not are searched exhaustively."""
-        pts = np.mod(x, self.box)
-        k = min(len(self.centres), 16)
-        dist, idx = self._tree.query(pts, k=k)
-        dist, idx = dist.reshape(len(pts), k), idx.reshape(len(pts), k)
-        surface = dist - 0.5 * self.diameters[idx]
-        out = surface.min(axis=1)
-        bound = dist[:, 0] - 0.5 * self.diameters[idx[:, 0]] + 0.5 * self._reach
-        for i in np.flatnonzero((dist[:, -1] < bound) & (k < len(self.centres))):
-            js = self._tree.query_ball_point(pts[i], bound[i])
-            d = pts[i] - self.centres[js]
-            d -= np.asarray(self.box) * np.round(d / np.asarray(self.box))
-            out[i] = np.min(np.sqrt(np.einsum("ij,ij->i", d, d)) - 0.5 * self.diameters[js])
-        return out
-
-    def min_gap(self) -> float:
-        """Smallest surface-to-surface distance between two fibres (periodic)."""
-        if len(self.centres) < 2:
-            return math.inf
-        radius = min(0.49 * min(self.box), 3.0 * self._reach)
-        pairs = self._tree.query_pairs(radius, output_type="ndarray")
-        if pairs.size == 0:
-            return radius - self._reach  # a lower bound: no two centres are closer
-        d = self.centres[pairs[:, 0]] - self.centres[pairs[:, 1]]
-        d -= np.asarray(self.box) * np.round(d / np.asarray(self.box))
-        gaps = (np.sqrt(np.einsum("ij,ij->i", d, d))
-                - 0.5 * (self.diameters[pairs[:, 0]] + self.diameters[pairs[:, 1]]))
-        return float(gaps.min())
-
-    def describe(self) -> dict[str, float | str]:
-        return {"porosity": self.porosity, "D_mean": self.length_scale,
-                "D_std": float(np.std(self.diameters)), "count": len(self.diameters),
-                "box": list(self.box), "min_gap": self.min_gap()}
+                 box: tuple[float, float], periodic: tuple[bool, bool] = (True, True)
+                 ) -> None:
+        if len(box) != 2:
+            raise GeometryError(f"a fibre packing is 2D; the box {tuple(box)} has "
+                                f"{len(box)} sides")
+        super().__init__(centres, diameters, box, periodic)
 
 
 def square_array(solid_fraction: float, cell: float) -> FibrePacking:
@@ -102,71 +51,52 @@ def square_array(solid_fraction: float, cell: float) -> FibrePacking:
     return FibrePacking(np.array([[0.5 * cell, 0.5 * cell]]), np.array([d]), (cell, cell))
 
 
-def _diameters(rng: np.random.Generator, mean: float, std: float, count: int | None,
-               area_target: float | None) -> np.ndarray:
-    def draw(n: int) -> np.ndarray:
-        if std == 0.0:
-            return np.full(n, mean)
-        out = rng.normal(mean, std, n)
-        while np.any(bad := out <= 0.0):
-            out[bad] = rng.normal(mean, std, int(bad.sum()))
-        return out
-
-    if count is not None:
-        return draw(count)
-    if std == 0.0:
-        return draw(max(1, round(area_target / (math.pi * mean**2 / 4.0))))
-    ds: list[float] = []
-    while sum(math.pi * d * d / 4.0 for d in ds) < area_target:
-        ds.append(float(draw(1)[0]))
-    return np.array(ds)
+def random_packing(box: tuple[float, float], mean_diameter: float | None, *,
+                   porosity: float | None = None, count: int | None = None,
+                   diameter_std: float = 0.0, min_gap: float = 0.0,
+                   face_gap: float | None = None, shell: float | None = None,
+                   spread_sweeps: int = 2000, periodic: tuple[bool, bool] = (True, True),
+                   seed: int = 0, max_sweeps: int = 20000) -> FibrePacking:
+    """Random fibre packing (`dsph.geometry.packing.random_grains`). Give porosity or count
+    (or both: then the diameters are shifted to the porosity, so with a fixed diameter the
+    diameter follows from them and mean_diameter may be None)."""
+    p = random_grains(box, mean_diameter, porosity=porosity, count=count,
+                      diameter_std=diameter_std, min_gap=min_gap, face_gap=face_gap,
+                      shell=shell, spread_sweeps=spread_sweeps, periodic=periodic, seed=seed,
+                      max_sweeps=max_sweeps)
+    return FibrePacking(p.centres, p.diameters, p.box, p.periodic)
 
 
-def random_packing(box: tuple[float, float], mean_diameter: float, *, porosity: float | None
-                   = None, count: int | None = None, diameter_std: float = 0.0,
-                   min_gap: float = 0.0, seed: int = 0, max_sweeps: int = 20000
-                   ) -> FibrePacking:
-    """Random periodic fibre packing (algorithm in the module docstring). Give porosity or
-    count (or both, with a fixed diameter: then the diameter follows from them)."""
-    if porosity is None and count is None:
-        raise GeometryError("give a target porosity or a fibre count")
-    area = box[0] * box[1]
-    if porosity is not None and count is not None and diameter_std == 0.0:
-        mean_diameter = math.sqrt(4.0 * (1.0 - porosity) * area / (math.pi * count))
-    rng = np.random.default_rng(seed)
-    target = None if porosity is None else (1.0 - porosity) * area
-    d = _diameters(rng, mean_diameter, diameter_std, count, target)
-    L = np.asarray(box, dtype=float)
-    x = rng.random((len(d), 2)) * L
-    if len(d) > 1:
-        x = _remove_overlaps(x, d, L, min_gap, max_sweeps)
-    return FibrePacking(x, d, box)
+#: the drainage sample of §6.2.2: L_W x L_H = 20 x 15 mm, periodic along e2 only [m]
+DRAINAGE_BOX = (20e-3, 15e-3)
+
+#: Microstructures A, B, C of Table 6.1 [m]. Count, porosity and diameter standard deviation
+#: are the thesis'; the mean diameter follows from them (for fibres wholly inside the sample,
+#: 88 / 85 / 86 fibres of m_F 1.63 / 1.61 / 1.60 mm cover 62 / 60 / 62 % of it, not the
+#: 54.5 / 54.0 / 55.7 % the porosities give, so the thesis' count, m_F and porosity cannot all
+#: hold; the fitted m_F comes out 3.5-5.5 % below the thesis'). min_gap 0.1 mm (m_N / 4,
+#: >= 3 dx at the thesis' dx = 29.5 um) is the narrowest throat; face_gap 0.4 mm (about m_N)
+#: keeps every fibre off the reservoirs' faces so the reservoir fluid reaches all of them
+#: (and, making the interior denser, puts m_N on the thesis' value). shell sets v_N; the
+#: seed is the best of `tools/throat_statistics.py --scan 30`: m_N, v_N, m_F, v_F and
+#: porosity all within 10 % of Table 6.1 (docs/validation/drainage_microstructures.md).
+DRAINAGE = {
+    "A": {"count": 88, "porosity": 0.455, "diameter": 1.63e-3, "diameter_std": 0.20e-3,
+          "min_gap": 0.1e-3, "face_gap": 0.4e-3, "shell": 0.70e-3, "seed": 12},
+    "B": {"count": 85, "porosity": 0.460, "diameter": 1.61e-3, "diameter_std": 0.34e-3,
+          "min_gap": 0.1e-3, "face_gap": 0.4e-3, "shell": 0.75e-3, "seed": 21},
+    "C": {"count": 86, "porosity": 0.443, "diameter": 1.60e-3, "diameter_std": 0.44e-3,
+          "min_gap": 0.1e-3, "face_gap": 0.4e-3, "shell": 1.00e-3, "seed": 16},
+}
 
 
-def _remove_overlaps(x: np.ndarray, d: np.ndarray, L: np.ndarray, gap: float,
-                     max_sweeps: int) -> np.ndarray:
-    reach = float(d.max()) + gap
-    for _ in range(max_sweeps):
-        tree = cKDTree(np.mod(x, L), boxsize=L)
-        pairs = tree.query_pairs(reach, output_type="ndarray")
-        if pairs.size == 0:
-            return np.mod(x, L)
-        i, j = pairs[:, 0], pairs[:, 1]
-        sep = x[i] - x[j]
-        sep -= L * np.round(sep / L)
-        dist = np.sqrt(np.einsum("ij,ij->i", sep, sep))
-        need = 0.5 * (d[i] + d[j]) + gap
-        short = dist < need
-        if not short.any():
-            return np.mod(x, L)
-        i, j, sep, dist, need = i[short], j[short], sep[short], dist[short], need[short]
-        unit = sep / np.maximum(dist, 1e-300)[:, None]
-        # a hair beyond the gap, so round-off never leaves a pair just inside it
-        push = (0.5 * 1.05 * (need * (1.0 + 1e-9) - dist))[:, None] * unit
-        dx = np.zeros_like(x)
-        np.add.at(dx, i, push)
-        np.add.at(dx, j, -push)
-        x = x + dx
-    raise GeometryError(f"could not separate {len(d)} fibres to the minimum gap {gap:g} in "
-                        f"{max_sweeps} sweeps: the packing is too dense for this gap; lower "
-                        f"min_gap or the solid fraction")
+def drainage_sample(name: str, seed: int | None = None) -> FibrePacking:
+    """Microstructure A, B or C of the thesis' drainage study (Table 6.1, DRAINAGE), in
+    DRAINAGE_BOX, periodic along e2; `seed` replaces the preset's."""
+    if name not in DRAINAGE:
+        raise GeometryError(f"unknown drainage sample {name!r}; choose one of "
+                            f"{', '.join(DRAINAGE)}")
+    p = dict(DRAINAGE[name])
+    if seed is not None:
+        p["seed"] = seed
+    return random_packing(DRAINAGE_BOX, p.pop("diameter"), periodic=(False, True), **p)

@@ -1,5 +1,8 @@
-"""Periodic cubic sphere packings (thesis §4.3, Table 4.1): SC, BCC and FCC unit cells of side
-L with equal spheres of diameter D, and the diameter that gives a requested porosity.
+"""Sphere packings: periodic cubic lattices (thesis §4.3, Table 4.1) and random polydisperse
+packings (`random_sphere_packing`, the 3D analogue of the drainage sample of §6.2.2).
+
+Lattices: SC, BCC and FCC unit cells of side L with equal spheres of diameter D, and the
+diameter that gives a requested porosity.
 
 Porosity phi = V_f / L^3 with N_s spheres per cell (SC 1, BCC 2, FCC 4):
 
@@ -25,6 +28,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from dsph.geometry.microstructure import GeometryError, Microstructure
+from dsph.geometry.packing import GrainPacking, random_grains
 
 LATTICES = ("sc", "bcc", "fcc")
 SPHERES_PER_CELL = {"sc": 1, "bcc": 2, "fcc": 4}
@@ -109,3 +113,22 @@ class SpherePacking(Microstructure):
     def describe(self) -> dict[str, float | str]:
         return {"lattice": self.lattice, "porosity": self.porosity, "D": self.length_scale,
                 "D_over_L": self.d_over_l}
+
+
+def random_sphere_packing(box: tuple[float, float, float], mean_diameter: float | None, *,
+                          porosity: float | None = None, count: int | None = None,
+                          diameter_std: float = 0.0, min_gap: float = 0.0,
+                          face_gap: float | None = None, shell: float | None = None,
+                          spread_sweeps: int = 2000,
+                          periodic: tuple[bool, bool, bool] = (False, True, True),
+                          seed: int = 0, max_sweeps: int = 20000) -> GrainPacking:
+    """Random polydisperse, non-overlapping spheres in L1 x L2 x L3, by default periodic along
+    e2 and e3 and bounded along e1 (the drainage sample in 3D); the same relaxation as the
+    fibres (`dsph.geometry.packing.random_grains`, which documents the keywords)."""
+    if len(box) != 3:
+        raise GeometryError(f"a sphere packing is 3D; the box {tuple(box)} has {len(box)} "
+                            f"sides")
+    return random_grains(box, mean_diameter, porosity=porosity, count=count,
+                         diameter_std=diameter_std, min_gap=min_gap, face_gap=face_gap,
+                         shell=shell, spread_sweeps=spread_sweeps, periodic=periodic,
+                         seed=seed, max_sweeps=max_sweeps)
