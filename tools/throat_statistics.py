@@ -53,6 +53,13 @@ def load_sample(name: str) -> GrainPacking:
     return load_packing(path)
 
 
+def measure(name: str, packing: GrainPacking) -> PackingStatistics:
+    try:
+        return packing_statistics(packing)
+    except ValueError as err:  # e.g. a histogram piled up at the gap, which no Gaussian fits
+        raise SystemExit(f"{name}: {err}") from None
+
+
 def value(stats: PackingStatistics, key: str) -> float:
     return stats.porosity if key == "porosity" else getattr(stats, key)
 
@@ -195,7 +202,7 @@ def main() -> int:
                       "scan")
         return 0
     packings = {Path(n).stem if n not in DRAINAGE else n: load_sample(n) for n in args.samples}
-    stats = {n: packing_statistics(p) for n, p in packings.items()}
+    stats = {n: measure(n, p) for n, p in packings.items()}
     text = table(stats)
     print(text)
     failed = [n for n, s in stats.items() if n in THESIS_TABLE_6_1
