@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from dsph.cases.drainage import Drainage, grain_distance, piston_velocity
+from dsph.cases.drainage import Drainage, piston_velocity
 from dsph.config import resolve
 from dsph.particles import FLUID, WALL
 from dsph.run import setup
@@ -32,13 +32,16 @@ def small(**extra):
     }
     for section, keys in extra.items():
         raw.setdefault(section, {}).update(keys)
+        for key in [k for k, v in keys.items() if v is None]:  # None: leave the key out
+            del raw[section][key]
     return resolve(raw)
 
 
 def test_viscosities_and_piston_speed_give_back_ca_m_and_re():
     cfg = small(drainage={"capillary_number": 1e-3, "viscosity_ratio": 0.1, "reynolds": 0.7})
     mu_n, mu_w = cfg["non_wetting"]["viscosity"], cfg["fluid"]["viscosity"]
-    u = piston_velocity({s: cfg[s] for s in ("drainage", "fluid", "non_wetting", "tension")})
+    u = piston_velocity({s: cfg[s] for s in ("case", "drainage", "fluid", "non_wetting",
+                                             "tension")})
     assert mu_n * u / 5e-3 == pytest.approx(1e-3, rel=1e-12)  # Ca (6.1)
     assert mu_n / mu_w == pytest.approx(0.1, rel=1e-12)  # M
     assert 10.0 * u * 0.4e-3 / min(mu_n, mu_w) == pytest.approx(0.7, rel=1e-12)  # max(Re)
@@ -50,14 +53,31 @@ def test_a_piston_that_would_enter_the_sample_is_refused_with_the_remedy():
 
 
 def test_a_fibre_crossing_the_sample_face_is_refused():
-    with pytest.raises(ConfigError, match="grain 0 .* crosses the sample's faces"):
+    with pytest.raises(ConfigError, match="grain 0 .* crosses a face of the bounded axis e1"):
         Drainage(small(drainage={"grains": [[0.2e-3, 1e-3, 1e-3]]}))
 
 
-def test_grain_distance_is_periodic_along_e2():
-    x = np.array([[1e-3, 0.1e-3], [1e-3, 2.9e-3], [2e-3, 1.5e-3]])
-    d = grain_distance(x, np.array([[1e-3, 0.0, 0.4e-3]]), (3e-3,))
-    assert d == pytest.approx([-0.1e-3, -0.1e-3, math.hypot(1e-3, 1.5e-3) - 0.2e-3])
+def test_grains_are_periodic_along_e2_and_bounded_along_e1():
+    case = Drainage(small(drainage={"grains": [[1e-3, 0.0, 0.4e-3]]}))
+    x = np.array([[1e-3, 0.1e-3], [1e-3, 2.9e-3], [2e-3, 1.5e-3], [-1e-3, 0.0]])
+    d = case.packing.signed_distance(x)
+    assert d == pytest.approx([-0.1e-3, -0.1e-3, math.hypot(1e-3, 1.5e-3) - 0.2e-3,
+                               2e-3 - 0.2e-3])
+
+
+def test_preset_c_is_the_sample_and_gives_m_n():
+    """Microstructure C of Table 6.1: its box is the sample, its Delaunay throats m_N
+    (0.41 mm in the thesis; docs/validation/drainage_microstructures.md), dx = m_N / 14."""
+    cfg = small(drainage={"packing": "C", "sample": None, "grains": [], "throat_size": None,
+                          "resolution": 14.0, "n_reservoir": 0.5},
+                time={"t_end": 0.01})
+    case = Drainage(cfg)
+    assert [case.L_W, case.L_H] == pytest.approx([20e-3, 15e-3], rel=1e-3)
+    assert case.m_N == pytest.approx(0.41e-3, rel=0.1)
+    assert case.m_N / case.dx == pytest.approx(14.0, rel=0.01)
+    assert len(case.packing.diameters) == 86
+    with pytest.raises(ConfigError, match="packing and grains: give one of them"):
+        Drainage(small(drainage={"packing": "C"}))
 
 
 def test_the_build_places_reservoirs_barrier_channels_and_pistons():
@@ -83,7 +103,7 @@ def test_the_build_places_reservoirs_barrier_channels_and_pistons():
     layers = np.unique(np.round(x1[moving] / dx, 6)).size
     assert layers == 2 * case.wall_layers()
     # no fluid inside a fibre
-    assert grain_distance(P.x[fluid], case.grains, case.periods).min() > 0
+    assert case.packing.signed_distance(P.x[fluid]).min() > 0
 
 
 def test_pistons_move_at_u_p_and_keep_the_particle_count():
@@ -144,8 +164,8 @@ def test_3d_build_has_square_barrier_holes_and_spheres():
     # four square holes of 8 x 8 sites, through the plate
     columns = {tuple(np.round(p / dx - 0.5).astype(int)) for p in x[hole, 1:]}
     assert len(columns) == 4 * 64
-    assert np.all(grain_distance(x[fluid], case.grains, case.periods) > 0)
-    assert np.any(~fluid & (grain_distance(x, case.grains, case.periods) < 0))
+    assert np.all(case.packing.signed_distance(x[fluid]) > 0)
+    assert np.any(~fluid & (case.packing.signed_distance(x) < 0))
 
 
 def tiny(**extra):

@@ -38,6 +38,7 @@ the pistons' positions and the non-wetting front (the largest x1 of a non-wettin
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 from pathlib import Path
@@ -47,9 +48,13 @@ import numpy as np
 
 from dsph.analysis import measures, two_phase
 from dsph.analysis.distributed_clusters import analyse_simulation
+from dsph.analysis.throats import packing_statistics
 from dsph.cases.base import Case, InitialParticles
 from dsph.domain import Domain
+from dsph.geometry.fibres import DRAINAGE, drainage_sample
 from dsph.geometry.lattice import lattice_in_slab
+from dsph.geometry.microstructure import GeometryError
+from dsph.geometry.packing import GrainPacking, load_packing
 from dsph.io.clusters import write_cluster_csv, write_cluster_json
 from dsph.parallel import reductions
 from dsph.particles import FLUID, WALL
@@ -65,7 +70,7 @@ def _viscosities(data: dict[str, dict[str, Any]]) -> tuple[float, float]:
     rho = max(data["fluid"]["density"], data["non_wetting"]["density"] or 0.0)
     sigma = data["tension"]["wn"]
     ca, m, re = p["capillary_number"], p["viscosity_ratio"], p["reynolds"]
-    mu_n = math.sqrt(rho * ca * sigma * p["throat_size"] / (re * min(1.0, 1.0 / m)))
+    mu_n = math.sqrt(rho * ca * sigma * mean_throat_size(data) / (re * min(1.0, 1.0 / m)))
     return mu_n, mu_n / m
 
 
@@ -74,19 +79,68 @@ def piston_velocity(data: dict[str, dict[str, Any]]) -> float:
     return data["drainage"]["capillary_number"] * data["tension"]["wn"] / _viscosities(data)[0]
 
 
-def grain_distance(x: np.ndarray, grains: np.ndarray, periods: tuple[float, ...]
-                   ) -> np.ndarray:
-    """Distance of each point to the surface of the nearest grain (rows: centre, diameter;
-    fibres in 2D, spheres in 3D), negative inside, minimum image along e2 (and e3) with the
-    given periods; +inf without grains."""
-    out = np.full(len(x), np.inf)
-    dim = x.shape[1]
-    for g in grains:
-        d = x - g[:dim]
-        for k, period in enumerate(periods, start=1):
-            d[:, k] -= period * np.round(d[:, k] / period)
-        np.minimum(out, np.sqrt(np.einsum("ij,ij->i", d, d)) - 0.5 * g[dim], out=out)
-    return out
+@functools.lru_cache(maxsize=8)
+def _preset_or_file(name: str) -> GrainPacking:
+    """Microstructure A, B or C of Table 6.1, or a packing file (.npz, save_packing)."""
+    if name in DRAINAGE:
+        return drainage_sample(name)
+    return load_packing(Path(name))
+
+
+def sample_packing(p: dict[str, Any], dim: int, where: str) -> GrainPacking | None:
+    """The sample's grains from the [drainage] keys: the `packing` preset or file, or the
+    `grains` rows in `sample`; None for an empty sample. The packing's box is the sample."""
+    if p["packing"] is not None and p["grains"]:
+        raise ConfigError(f"{where}: [drainage] packing and grains: give one of them")
+    if p["packing"] is not None:
+        try:
+            packing = _preset_or_file(p["packing"])
+        except (GeometryError, OSError) as err:
+            raise ConfigError(f"{where}: [drainage] packing: {err}; give one of "
+                              f"{', '.join(DRAINAGE)} or a packing file (.npz)") from None
+        if len(packing.box) != dim or packing.periodic != (False,) + (True,) * (dim - 1):
+            raise ConfigError(f"{where}: [drainage] packing: {p['packing']!r} is a "
+                              f"{len(packing.box)}D packing with periodic axes "
+                              f"{packing.periodic}; the {dim}D sample needs e1 bounded and "
+                              f"the others periodic")
+        if p["sample"] is not None and not np.allclose(p["sample"], packing.box, rtol=1e-9):
+            raise ConfigError(f"{where}: [drainage] sample: the packing's box is "
+                              f"{list(packing.box)}; leave sample out or give that")
+        return packing
+    if p["sample"] is None:
+        raise ConfigError(f"{where}: [drainage] sample: give the sample's size, or a packing")
+    if not p["grains"]:
+        return None
+    rows = np.asarray(p["grains"], dtype=float)
+    if rows.shape[1] != dim + 1:
+        row = "[x1, x2, D]" if dim == 2 else "[x1, x2, x3, D]"
+        raise ConfigError(f"{where}: [drainage] grains: in {dim}D every row is {row}; got rows "
+                          f"of {rows.shape[1]} numbers")
+    if np.any(rows[:, dim] <= 0):
+        raise ConfigError(f"{where}: [drainage] grains: every diameter must be > 0")
+    centres = rows[:, :dim].copy()
+    for k in range(1, dim):
+        centres[:, k] %= p["sample"][k]
+    try:
+        return GrainPacking(centres, rows[:, dim], p["sample"], (False,) + (True,) * (dim - 1))
+    except GeometryError as err:
+        raise ConfigError(f"{where}: [drainage] grains: {err}") from None
+
+
+def mean_throat_size(data: dict[str, dict[str, Any]]) -> float:
+    """m_N: [drainage] throat_size, or the Gaussian fit of the packing's throat sizes
+    (§6.2.2, dsph.analysis.throats)."""
+    p = data["drainage"]
+    if p["throat_size"] is not None:
+        return p["throat_size"]
+    packing = sample_packing(p, data["case"]["dim"], "[drainage]")
+    if packing is None or len(packing.diameters) < 3:
+        raise ConfigError("[drainage] throat_size: the sample has too few grains for throat "
+                          "statistics; give m_N as throat_size")
+    try:
+        return packing_statistics(packing).m_N
+    except ValueError as err:
+        raise ConfigError(f"[drainage] throat_size: {err}; give m_N as throat_size") from None
 
 
 SATURATION_SLICES = 20  # Delta X1 = L_W / 20 (Figs. 6.7, 6.11, 6.12)
@@ -163,12 +217,19 @@ def save_phase_picture(path: Path, img: np.ndarray, title: str) -> None:
 
 class Drainage(Case):
     SCHEMA = {
-        "sample": Key("floats", [20e-3, 15e-3], "sample size [L_W, L_H] (2D) or [L_W, L_H, "
-                      "L_D] (3D) [m]: L_W along the flow e1, the others across it (periodic)"),
-        "grains": Key("rows", [], "the sample's grains [m]: fibres [x1, x2, D] in 2D, spheres "
-                      "[x1, x2, x3, D] in 3D; x1 in [0, L_W] from the sample's inlet face"),
-        "throat_size": Key("float", 0.413e-3, "mean pore-throat size m_N of the sample [m] "
-                           "(thesis: 0.413 mm, Table 6.1)", check=positive),
+        "packing": Key("str", None, "the sample: microstructure A, B or C of Table 6.1 "
+                       "(20 x 15 mm, dsph.geometry.fibres.DRAINAGE) or a packing file "
+                       "(.npz of dsph.geometry.packing.save_packing, e1 bounded, the other "
+                       "axes periodic); or leave it out and give sample and grains",
+                       optional=True),
+        "sample": Key("floats", None, "sample size [L_W, L_H] (2D) or [L_W, L_H, L_D] (3D) "
+                      "[m]: L_W along the flow e1, the others across it (periodic); default: "
+                      "the packing's box", optional=True),
+        "grains": Key("rows", [], "the sample's grains without a packing [m]: fibres "
+                      "[x1, x2, D] in 2D, spheres [x1, x2, x3, D] in 3D; x1 in [0, L_W]"),
+        "throat_size": Key("float", None, "mean pore-throat size m_N [m]; default: the "
+                           "Gaussian fit of the sample's Delaunay throats (§6.2.2)",
+                           optional=True, check=positive),
         "resolution": Key("float", 14.0, "m_N / dx (thesis: 14, and 19 for Ca = 1e-2, "
                           "M = 0.1)", check=at_least(4)),
         "capillary_number": Key("float", 1e-2, "Ca = mu_n U_P / sigma_wn (6.1)",
@@ -209,12 +270,13 @@ class Drainage(Case):
             raise ConfigError(f"{src}: [tension] wn: drainage needs sigma_wn > 0")
         self.theta = math.degrees(math.acos(min(1.0, (t["ns"] - t["ws"]) / self.sigma)))
         p = self.params
-        sample = p["sample"]
+        self.packing = sample_packing(p, self.dim, src)
+        sample = list(self.packing.box) if self.packing is not None else p["sample"]
         if len(sample) != self.dim or min(sample) <= 0:
             names = "[L_W, L_H]" if self.dim == 2 else "[L_W, L_H, L_D]"
             raise ConfigError(f"{src}: [drainage] sample: give {names} in m, all > 0, for "
                               f"dim = {self.dim}; got {sample!r}")
-        self.m_N = p["throat_size"]
+        self.m_N = mean_throat_size({"drainage": p, "case": cfg["case"]})
         # dx divides L_H exactly (a period); L_W and the other lengths are whole spacings
         self.rows = max(1, round(sample[1] * p["resolution"] / self.m_N))
         self._dx = sample[1] / self.rows
@@ -223,7 +285,16 @@ class Drainage(Case):
         self.lateral_counts = tuple(max(1, round(s / dx)) for s in sample[1:])
         self.periods = tuple(c * dx for c in self.lateral_counts)
         self.L_W, self.L_H = self.cols * dx, self.periods[0]
-        self.grains = self._grains(p["grains"], src)
+        # a period that is no whole number of dx would break the grains' periodicity
+        for k, (period, given) in enumerate(zip(self.periods, sample[1:], strict=True),
+                                            start=2):
+            if abs(period - given) > 1e-9 * given:
+                raise ConfigError(f"{src}: [drainage] sample: L_{k} = {given:g} m is no whole "
+                                  f"number of dx = {dx:g} m (dx = L_H / {self.rows}); make "
+                                  f"the periodic sides commensurate")
+        if abs(self.L_W - sample[0]) > 1e-9 * sample[0]:
+            log.info("drainage: L_W = %g m is rounded to %d spacings, %g m", sample[0],
+                     self.cols, self.L_W)
         self.shell = self.support * cfg["sph"]["h_over_dx"] * dx
         self.piston_cols = self.wall_layers()
         self.n_res_cols = max(1, round(p["n_reservoir"] * self.cols))
@@ -233,7 +304,7 @@ class Drainage(Case):
         # channels per lateral axis: slits in 2D, square holes in 3D
         self.channels = tuple(max(1, int(period // (p["barrier_pitch"] * self.channel)))
                               for period in self.periods)
-        data = {s: cfg[s] for s in ("drainage", "fluid", "non_wetting", "tension")}
+        data = {s: cfg[s] for s in ("case", "drainage", "fluid", "non_wetting", "tension")}
         self.U_P = piston_velocity(data)
         self.mu_n, self.mu_w = _viscosities(data)
         self.t_end = cfg["time"]["t_end"]
@@ -257,26 +328,6 @@ class Drainage(Case):
         self.max_re = rho * self.U_P * self.m_N / min(self.mu_n, self.mu_w)
         if self.max_re > 1.0 + 1e-9:
             log.warning("drainage: max(Re) = %.3g > 1 (§6.2.2 keeps it below 1)", self.max_re)
-
-    def _grains(self, rows: list, src: str) -> np.ndarray:
-        d = self.dim
-        row = "[x1, x2, D]" if d == 2 else "[x1, x2, x3, D]"
-        if rows and len(rows[0]) != d + 1:
-            raise ConfigError(f"{src}: [drainage] grains: in {d}D every row is {row}; got rows "
-                              f"of {len(rows[0])} numbers")
-        f = np.asarray(rows, dtype=float).reshape(-1, d + 1)
-        if np.any(f[:, d] <= 0):
-            raise ConfigError(f"{src}: [drainage] grains: every row is {row} with D > 0")
-        r = 0.5 * f[:, d]
-        out = (f[:, 0] - r < 0) | (f[:, 0] + r > self.L_W)
-        if np.any(out):
-            i = int(np.flatnonzero(out)[0])
-            raise ConfigError(f"{src}: [drainage] grains: grain {i} ({f[i].tolist()}) crosses "
-                              f"the sample's faces x1 = 0 or x1 = L_W = {self.L_W:g} m; move "
-                              f"it inside")
-        for k, period in enumerate(self.periods, start=1):
-            f[:, k] %= period
-        return f
 
     # geometry ------------------------------------------------------------------
     @property
@@ -341,8 +392,10 @@ class Drainage(Case):
 
     def solid_distance(self, x: np.ndarray) -> np.ndarray:
         """Signed distance to the fixed solid, grains and barrier (> 0 in the fluid)."""
-        return np.minimum(grain_distance(x, self.grains, self.periods),
-                          self.barrier_distance(x))
+        barrier = self.barrier_distance(x)
+        if self.packing is None:
+            return barrier
+        return np.minimum(self.packing.signed_distance(x), barrier)
 
     # measures ------------------------------------------------------------------
     def sample_volume(self, sim) -> float:
@@ -479,7 +532,8 @@ class Drainage(Case):
         row = self.diagnostics(sim)
         summary = {"case": "drainage", "time": sim.time, "resolution_dx": self.dx,
                    "throat_size": self.m_N, "resolution": self.m_N / self.dx,
-                   "sample": [self.L_W, *self.periods], "grains": len(self.grains),
+                   "sample": [self.L_W, *self.periods],
+                   "grains": 0 if self.packing is None else len(self.packing.diameters),
                    "capillary_number": self.params["capillary_number"],
                    "viscosity_ratio": self.mu_n / self.mu_w, "piston_velocity": self.U_P,
                    "viscosity_n": self.mu_n, "viscosity_w": self.mu_w, "max_re": self.max_re,
