@@ -2,8 +2,8 @@
 at each resolution w/dx and reads the plateau of P_C^res (6.3) while the meniscus travels
 along the barrier's channel, against 2 sigma_wn cos(theta) / w (Eq. (4.9) with D = w).
 
-    .venv/bin/python tools/drainage_entry.py [--resolution 20 40] [--jobs 1] [--out DIR]
-        [--set KEY=VALUE ...]
+    .venv/bin/python tools/drainage_entry.py [--resolution 20 40] [--jobs 1] [--ranks 1]
+        [--out DIR] [--set KEY=VALUE ...]
 
 The plateau: the diagnostics rows whose non-wetting front (n_front, the tip of the meniscus)
 lies between half a channel width past the channel's entrance (the contact lines are then a
@@ -89,6 +89,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--resolution", type=float, nargs="+", default=[20.0])
     ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--ranks", type=int, default=1, help="MPI ranks per point")
     ap.add_argument("--out", type=Path, default=ROOT / "out/drainage_entry")
     ap.add_argument("--set", action="append", default=[], help="KEY=VALUE for every point")
     args = ap.parse_args()
@@ -98,7 +99,7 @@ def main() -> int:
         # the channel is the throat: w / dx = res, its length 1.5 w
         sets = [f"drainage.resolution={res!r}", f"drainage.barrier_channel={res!r}",
                 f"drainage.barrier_thickness={1.5 * res!r}", *args.set]
-        where = study.run_point(CASE, sets, args.out / f"w{res:g}")
+        where = study.run_point(CASE, sets, args.out / f"w{res:g}", ranks=args.ranks)
         return plateau(where, sets)
 
     with study.points_pool(args.jobs) as pool:
