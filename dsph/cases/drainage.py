@@ -51,7 +51,7 @@ from dsph.analysis.distributed_clusters import analyse_simulation
 from dsph.analysis.throats import packing_statistics
 from dsph.cases.base import Case, InitialParticles
 from dsph.domain import Domain
-from dsph.geometry.fibres import DRAINAGE, drainage_sample
+from dsph.geometry.fibres import DRAINAGE, DRAINAGE_REDUCED, drainage_sample
 from dsph.geometry.lattice import lattice_in_slab
 from dsph.geometry.microstructure import GeometryError
 from dsph.geometry.packing import GrainPacking, load_packing
@@ -82,7 +82,7 @@ def piston_velocity(data: dict[str, dict[str, Any]]) -> float:
 @functools.lru_cache(maxsize=8)
 def _preset_or_file(name: str) -> GrainPacking:
     """Microstructure A, B or C of Table 6.1, or a packing file (.npz, save_packing)."""
-    if name in DRAINAGE:
+    if name in DRAINAGE or name in DRAINAGE_REDUCED:
         return drainage_sample(name)
     return load_packing(Path(name))
 
@@ -97,7 +97,8 @@ def sample_packing(p: dict[str, Any], dim: int, where: str) -> GrainPacking | No
             packing = _preset_or_file(p["packing"])
         except (GeometryError, OSError) as err:
             raise ConfigError(f"{where}: [drainage] packing: {err}; give one of "
-                              f"{', '.join(DRAINAGE)} or a packing file (.npz)") from None
+                              f"{', '.join([*DRAINAGE, *DRAINAGE_REDUCED])} or a packing file "
+                              f"(.npz)") from None
         if len(packing.box) != dim or packing.periodic != (False,) + (True,) * (dim - 1):
             raise ConfigError(f"{where}: [drainage] packing: {p['packing']!r} is a "
                               f"{len(packing.box)}D packing with periodic axes "
@@ -218,7 +219,8 @@ def save_phase_picture(path: Path, img: np.ndarray, title: str) -> None:
 class Drainage(Case):
     SCHEMA = {
         "packing": Key("str", None, "the sample: microstructure A, B or C of Table 6.1 "
-                       "(20 x 15 mm, dsph.geometry.fibres.DRAINAGE) or a packing file "
+                       "(20 x 15 mm, dsph.geometry.fibres.DRAINAGE), the reduced C30 (30 "
+                       "fibres, 12 x 8.7 mm, DRAINAGE_REDUCED) or a packing file "
                        "(.npz of dsph.geometry.packing.save_packing, e1 bounded, the other "
                        "axes periodic); or leave it out and give sample and grains",
                        optional=True),

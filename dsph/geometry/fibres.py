@@ -90,13 +90,27 @@ DRAINAGE = {
 }
 
 
+#: Reduced samples with microstructure C's parameters in a smaller box, for drainage runs that
+#: fit a working session: "C30", 30 fibres in 12 x 8.7 mm (C's fibre density), seed 28 of 40,
+#: the closest to C: m_N 0.411 mm, v_N 0.17 mm, m_F 1.50 mm, v_F 0.51 mm, porosity 44.3 %
+#: (with 30 fibres and about 70 throats the fitted widths scatter by 20 % from seed to seed).
+DRAINAGE_REDUCED = {
+    "C30": {"count": 30, "porosity": 0.443, "diameter": 1.60e-3, "diameter_std": 0.44e-3,
+            "min_gap": 0.1e-3, "face_gap": 0.4e-3, "shell": 1.00e-3, "seed": 28,
+            "box": (12e-3, 8.7e-3)},
+}
+
+
 def drainage_sample(name: str, seed: int | None = None) -> FibrePacking:
     """Microstructure A, B or C of the thesis' drainage study (Table 6.1, DRAINAGE), in
-    DRAINAGE_BOX, periodic along e2; `seed` replaces the preset's."""
-    if name not in DRAINAGE:
+    DRAINAGE_BOX, or a reduced sample of DRAINAGE_REDUCED in its own box; periodic along e2;
+    `seed` replaces the preset's."""
+    presets = {**DRAINAGE, **DRAINAGE_REDUCED}
+    if name not in presets:
         raise GeometryError(f"unknown drainage sample {name!r}; choose one of "
-                            f"{', '.join(DRAINAGE)}")
-    p = dict(DRAINAGE[name])
+                            f"{', '.join(presets)}")
+    p = dict(presets[name])
     if seed is not None:
         p["seed"] = seed
-    return random_packing(DRAINAGE_BOX, p.pop("diameter"), periodic=(False, True), **p)
+    box = p.pop("box", DRAINAGE_BOX)
+    return random_packing(box, p.pop("diameter"), periodic=(False, True), **p)
