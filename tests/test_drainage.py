@@ -179,3 +179,16 @@ def tiny(**extra):
     for section, keys in extra.items():
         raw.setdefault(section, {}).update(keys)
     return small(**raw)
+
+
+def test_reduced_sample_c30_keeps_c_s_mean_throat_and_porosity():
+    """The reduced preset: 30 fibres, porosity 44.3 % exactly, m_N within 5 % of C's 0.41 mm
+    (the widths scatter more with so few throats; dsph/geometry/fibres.py)."""
+    from dsph.analysis.throats import packing_statistics
+    from dsph.geometry.fibres import drainage_sample
+
+    p = drainage_sample("C30")
+    s = packing_statistics(p)
+    assert len(p.diameters) == 30 and p.box == (12e-3, 8.7e-3)
+    assert s.porosity == pytest.approx(0.443, abs=1e-9)
+    assert s.m_N == pytest.approx(0.41e-3, rel=0.05)
