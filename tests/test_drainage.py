@@ -143,7 +143,7 @@ def test_sample_measures_at_the_start():
     the interface's first k h."""
     cfg = small()
     case, sim = setup(MPI.COMM_SELF, cfg)
-    row = case.diagnostics(sim)
+    row = case.row(sim)
     assert row["a_wn"] == pytest.approx(1.0 / case.L_W, rel=0.02)
     P = sim.particles
     f = (P.kind == FLUID) & (P.x[:, 0] >= 0) & (P.x[:, 0] < case.L_W)

@@ -28,12 +28,16 @@ def wall_forces(sim: Simulation) -> tuple[np.ndarray, np.ndarray]:
     return pressure, viscous
 
 
-def phase_sums(sim: Simulation, tension_wn: float) -> dict[str, np.ndarray]:
+def phase_sums(sim: Simulation, tension_wn: float,
+               region: Callable[[np.ndarray], np.ndarray] | None = None
+               ) -> dict[str, np.ndarray]:
     """This rank's part of the two-phase measures at the current state (the caller
     reduces): per owned particle phase, number density, pressure, velocity, position; colour
     gradients of fluid and wall particles; the reduced interfacial force of the wn interface
     alone (3.62, 3.63) on the fluid; viscous forces summed by phase pair; which fluid particles
-    are interfacial (another fluid within k h)."""
+    are interfacial (another fluid within k h). With a `region` (a mask of fluid positions):
+    also `viscous_region`, the viscous forces summed over the fluid particles in it (a
+    sample's F^V, §6.2.3)."""
     sim.current_fields()  # valid lists at the current positions
     num, nb, P = sim.num, sim.neighbourhood, sim.particles
     pf = sim.scheme.pair_fields(P, P.x, P.u, nb)
@@ -43,10 +47,16 @@ def phase_sums(sim: Simulation, tension_wn: float) -> dict[str, np.ndarray]:
     nf = nb.fluid_t.size
     state = single_phase.pack_pair_state(pf.x, pf.v, pf.pressure, pf.number_density, nb.mus,
                                          nb.kinds)
+    by_phase = single_phase.viscous_by_phase.specialised(num.loop_key)
     viscous = np.zeros((num.n_phases, num.n_phases, num.dim))
-    single_phase.viscous_by_phase.specialised(num.loop_key)(
-        nb.fluid_t, nb.fluid_starts, nb.nbr, state, nb.phases, np.zeros(0, dtype=np.bool_),
-        num.h, num.alpha, viscous)
+    by_phase(nb.fluid_t, nb.fluid_starts, nb.nbr, state, nb.phases,
+             np.zeros(0, dtype=np.bool_), num.h, num.alpha, viscous)
+    extra = {}
+    if region is not None:
+        extra["viscous_region"] = np.zeros_like(viscous)
+        inside = np.ascontiguousarray(region(pf.x[nb.fluid_t]), dtype=np.bool_)
+        by_phase(nb.fluid_t, nb.fluid_starts, nb.nbr, state, nb.phases, inside, num.h,
+                 num.alpha, extra["viscous_region"])
     interfacial = np.empty(nf, dtype=np.bool_)
     surface_stress.within_reach_of_other_fluid(
         nb.fluid_t, nb.fluid_starts, nb.nbr, pf.x, nb.phases, num.solid, num.cutoff,
@@ -56,24 +66,7 @@ def phase_sums(sim: Simulation, tension_wn: float) -> dict[str, np.ndarray]:
             "position": pf.x[targets],
             "interfacial": interfacial,
             "pressure": pf.pressure[targets], "velocity": pf.v[targets], "grad": grad,
-            "force_wn": force_wn, "viscous": viscous, "fluid_rows": nf}
-
-
-def viscous_by_phase(sim: Simulation, within: Callable[[np.ndarray], np.ndarray]
-                     ) -> np.ndarray:
-    """This rank's viscous forces (3.59) summed by phase pair [a, b, :] (on a from b, b the
-    solid for fluid-solid friction) over the fluid particles whose positions `within` marks
-    (§6.2.3: F^V_fs and F^V_wn of a sample region)."""
-    sim.current_fields()
-    num, nb, P = sim.num, sim.neighbourhood, sim.particles
-    pf = sim.scheme.pair_fields(P, P.x, P.u, nb)
-    state = single_phase.pack_pair_state(pf.x, pf.v, pf.pressure, pf.number_density, nb.mus,
-                                         nb.kinds)
-    out = np.zeros((num.n_phases, num.n_phases, num.dim))
-    active = np.ascontiguousarray(within(pf.x[nb.fluid_t]), dtype=np.bool_)
-    single_phase.viscous_by_phase.specialised(num.loop_key)(
-        nb.fluid_t, nb.fluid_starts, nb.nbr, state, nb.phases, active, num.h, num.alpha, out)
-    return out
+            "force_wn": force_wn, "viscous": viscous, "fluid_rows": nf, **extra}
 
 
 def diagnostics(sim: Simulation) -> dict[str, float]:

@@ -71,7 +71,7 @@ def restricted(sums: dict[str, Any], keep: np.ndarray) -> dict[str, Any]:
     viscous forces, summed over all fluid by phase pair, stay whole."""
     nf = sums["fluid_rows"]
     out = {k: v[keep] for k, v in sums.items()
-           if k not in ("viscous", "fluid_rows", "force_wn", "interfacial")}
+           if k not in ("viscous", "viscous_region", "fluid_rows", "force_wn", "interfacial")}
     out["force_wn"] = sums["force_wn"][keep[:nf]]
     out["interfacial"] = sums["interfacial"][keep[:nf]]
     out["viscous"] = sums["viscous"]

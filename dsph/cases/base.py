@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
@@ -33,6 +34,9 @@ class InitialParticles:
 class Case:
     """Base class: a geometry, initial state, reference scales and validation hooks."""
 
+    # a mask of fluid positions: the region whose viscous forces the two-phase sums add as
+    # `viscous_region` (for two_phase_diagnostics); None: none
+    viscous_region: ClassVar[Callable[[np.ndarray], np.ndarray] | None] = None
     # the keys of the builder's own section [<builder>]
     SCHEMA: ClassVar[dict[str, Key]] = {}
     # the optional sections (dsph.schema.OPTIONAL_SECTIONS) it reads; a case file of this
@@ -93,6 +97,12 @@ class Case:
     def stop_reason(self, flags: np.ndarray) -> str | None:
         """The `stopped_by` of a case's own stop, from the reduced stop_flags, or None."""
         return None
+
+    def two_phase_diagnostics(self, sim, sums: dict[str, Any]) -> dict[str, float]:
+        """Case-specific two-phase columns from this rank's part of the two-phase sums
+        (`analysis.measures.phase_sums`, computed once per row for the run's own two-phase
+        columns too; collective call)."""
+        return {}
 
     def diagnostics(self, sim) -> dict[str, float]:
         """Case-specific columns of diagnostics.csv (global values, collective call)."""

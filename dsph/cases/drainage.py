@@ -423,20 +423,31 @@ class Drainage(Case):
     def stop_reason(self, flags: np.ndarray) -> str | None:
         return "breakthrough" if flags[0] else None
 
+    def viscous_region(self, x: np.ndarray) -> np.ndarray:
+        """The sample, 0 <= x1 < L_W: where F^V_fs and F^V_wn are summed."""
+        return (x[:, 0] >= 0.0) & (x[:, 0] < self.L_W)
+
+    def row(self, sim) -> dict[str, float]:
+        """Every drainage column at the current state (collective; the time loop's rows
+        come from two_phase_diagnostics and diagnostics with the run's own sums)."""
+        sums = measures.phase_sums(sim, self.sigma, self.viscous_region)
+        return {**self.two_phase_diagnostics(sim, sums), **self.diagnostics(sim)}
+
     def diagnostics(self, sim) -> dict[str, float]:
-        sums = measures.phase_sums(sim, self.sigma)
-        m = two_phase.regional_measures(sim.comm, sums, self.regions(sums["position"],
-                                                                     sim.time),
-                                        self.sample_volume(sim), self.dim)
-        s, up_res, down_res = m["sample"], m["n_reservoir"], m["w_reservoir"]
-        up, down = self.pistons(sim.time)
-        v = reductions.sums_over_ranks(sim.comm, measures.viscous_by_phase(
-            sim, lambda x: (x[:, 0] >= 0.0) & (x[:, 0] < self.L_W)).ravel())
-        v = v.reshape(3, 3, self.dim)
         P = sim.particles
         n = (P.kind == FLUID) & (P.phase == N)
         front = float(reductions.max_over_ranks(sim.comm, np.array(
             [P.x[n, 0].max(initial=-math.inf)]))[0])
+        up, down = self.pistons(sim.time)
+        return {"piston_upstream": up, "piston_downstream": down, "n_front": front}
+
+    def two_phase_diagnostics(self, sim, sums: dict[str, Any]) -> dict[str, float]:
+        m = two_phase.regional_measures(sim.comm, sums, self.regions(sums["position"],
+                                                                     sim.time),
+                                        self.sample_volume(sim), self.dim)
+        s, up_res, down_res = m["sample"], m["n_reservoir"], m["w_reservoir"]
+        v = reductions.sums_over_ranks(sim.comm, sums["viscous_region"].ravel())
+        v = v.reshape(3, 3, self.dim)
         # along e1, in the sample: on w from n, and on both fluids from the solid
         f_wn, f_fs = float(v[W, N, 0]), float(v[W, S, 0] + v[N, S, 0])
         out = {"S_w": s["saturation_w"], "S_n": s["saturation_n"],
@@ -448,8 +459,7 @@ class Drainage(Case):
                "F_V_wn_share": (abs(f_wn) / (abs(f_wn) + abs(f_fs)) if f_wn or f_fs
                                 else math.nan),
                "pressure_n_reservoir": up_res["pressure_n"],
-               "pressure_w_reservoir": down_res["pressure_w"],
-               "piston_upstream": up, "piston_downstream": down, "n_front": front}
+               "pressure_w_reservoir": down_res["pressure_w"]}
         return out
 
     # per-snapshot outputs -------------------------------------------------------
@@ -531,7 +541,7 @@ class Drainage(Case):
         return img
 
     def finish(self, sim, outdir: Path) -> dict[str, Any]:
-        row = self.diagnostics(sim)
+        row = self.row(sim)
         summary = {"case": "drainage", "time": sim.time, "resolution_dx": self.dx,
                    "throat_size": self.m_N, "resolution": self.m_N / self.dx,
                    "sample": [self.L_W, *self.periods],

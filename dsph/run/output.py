@@ -75,9 +75,12 @@ class Output:
             if self.steady is not None:
                 row["energy_change"] = self.steady.update(t, row["kinetic_energy"])
             if self.sim.num.n_phases > 2:
-                row.update(two_phase.measures(
-                    self.sim.comm, measures.phase_sums(self.sim, self.tension_wn),
-                    self.case.sample_volume(self.sim), self.sim.num.dim))
+                sums = measures.phase_sums(self.sim, self.tension_wn,
+                                           self.case.viscous_region)
+                row.update(two_phase.measures(self.sim.comm, sums,
+                                              self.case.sample_volume(self.sim),
+                                              self.sim.num.dim))
+                row.update(self.case.two_phase_diagnostics(self.sim, sums))
             row.update(self.case.diagnostics(self.sim))
             self.diag.write(row)
             if on_cadence:

@@ -20,7 +20,7 @@ def test_drainage_two_ranks_match_one():
     for _ in range(steps):
         sim.advance()
     many = gathered(comm, sim)
-    many_row = case.diagnostics(sim)
+    many_row = case.row(sim)
     if comm.Get_rank() == 0:
         one_case, single = setup(MPI.COMM_SELF, cfg)
         for _ in range(steps):
@@ -30,7 +30,7 @@ def test_drainage_two_ranks_match_one():
         assert np.array_equal(ids[o], many[0])
         assert np.array_equal(x[o], many[1])
         assert np.array_equal(u[o], many[2])
-        one_row = one_case.diagnostics(single)
+        one_row = one_case.row(single)
         for key, value in one_row.items():
             assert value == pytest.approx(many_row[key], rel=1e-10, abs=1e-12, nan_ok=True), key
 
