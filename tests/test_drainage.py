@@ -192,3 +192,21 @@ def test_reduced_sample_c30_keeps_c_s_mean_throat_and_porosity():
     assert len(p.diameters) == 30 and p.box == (12e-3, 8.7e-3)
     assert s.porosity == pytest.approx(0.443, abs=1e-9)
     assert s.m_N == pytest.approx(0.41e-3, rel=0.05)
+
+
+def test_dispersion_width_between_the_asymptotes():
+    """L_C (§6.3.3): from the last slice at the residual profile to the first still
+    saturated, on constructed profiles with a known transition zone."""
+    from dsph.analysis.drainage import Profiles, dispersion_width, mean_dispersion_width
+
+    centres = (np.arange(20) + 0.5) * 1e-3
+    residual = np.full(20, 0.1)
+    front = np.clip((centres - 5.5e-3) / 6e-3, 0.0, 1.0) * 0.9 + 0.1  # 0.1 up to 1 over 6 mm
+    assert dispersion_width(front, residual, centres, 0.02) == pytest.approx(6e-3)
+    assert math.isnan(dispersion_width(np.ones(20), residual, centres, 0.02))
+    shifted = np.clip((centres - 8.5e-3) / 6e-3, 0.0, 1.0) * 0.9 + 0.1
+    profiles = Profiles(time=np.array([0.0, 1.0, 2.0]), step=np.array([0, 1, 2]),
+                        centres=centres, saturation=np.array([front, shifted, residual]))
+    # the window 0.3 < S_w < 0.7 keeps the two snapshots with the zone inside the sample
+    assert mean_dispersion_width(profiles, np.array([0.6, 0.5, 0.1]), 0.02) == pytest.approx(
+        6e-3)
