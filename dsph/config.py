@@ -68,9 +68,18 @@ class Config:
         return self.data["case"]["dim"]
 
     def to_toml(self) -> str:
-        """The resolved case as TOML: every section the builder reads, every key."""
+        """The resolved case as TOML: every section the builder reads, every key but those
+        the builder derives (a case file must not set them; loading recomputes them)."""
         used = _sections_read_by(self.builder)
-        return dump_toml({name: keys for name, keys in self.data.items() if name in used})
+        return dump_toml(_without_derived(
+            {name: keys for name, keys in self.data.items() if name in used}, self.builder))
+
+
+def _without_derived(table: dict[str, Any], builder: str) -> dict[str, Any]:
+    """The table without the keys the builder derives (older dsph wrote them)."""
+    derived = BUILDERS[builder].DERIVED if builder in BUILDERS else {}
+    return {name: {k: v for k, v in keys.items() if (name, k) not in derived}
+            if isinstance(keys, dict) else keys for name, keys in table.items()}
 
 
 def _sections_read_by(builder: str) -> list[str]:
@@ -368,6 +377,9 @@ def _with_current_defaults(table: dict[str, Any]) -> dict[str, Any]:
     """A case as written by an older dsph, with the keys added since at their defaults (which
     reproduce the old behaviour), so that a new key alone does not block a restart."""
     table = _without_default_sections(table)
+    builder = table.get("case", {}).get("builder") if isinstance(table.get("case"), dict) else None
+    if isinstance(builder, str):
+        table = _without_derived(table, builder)
     try:
         return tomllib.loads(resolve(table, source="checkpoint").to_toml())
     except ConfigError:

@@ -384,3 +384,18 @@ def test_a_builder_may_derive_any_number_of_keys(monkeypatch):
         section, key = given.split("=")[0].split(".")
         bad(base(), rf"\[{section}\] {key}: the poiseuille builder derives this key itself",
             overrides=[given])
+
+
+@pytest.mark.parametrize("case", ["cavity.toml", "drainage_entry.toml"])
+def test_a_written_case_toml_loads_again_and_matches_with_or_without_derived_keys(case):
+    """case.toml leaves out the keys the builder derives (a case file must not set them), so
+    `dsph run out/case.toml` and the tools that read it work; one written with them (older
+    dsph) still restarts without a mismatch."""
+    cfg = load(ROOT / "runs" / case)
+    written = cfg.to_toml()
+    again = resolve(tomllib.loads(written))
+    assert again.to_toml() == written and again.data == cfg.data
+    older = tomllib.loads(written)
+    for section, key in BUILDERS[cfg.builder].DERIVED:
+        older[section][key] = cfg[section][key]
+    assert restart_mismatches(cfg, dump_toml(older)) == []
