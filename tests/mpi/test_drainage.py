@@ -6,7 +6,7 @@ import pytest
 from mpi4py import MPI
 
 from dsph.run import setup
-from tests.mpi.test_parallel import gathered, state
+from tests.mpi.test_parallel import alone, assert_same_particles, gathered
 from tests.mpi.test_restart import final_state, go, shared_dir  # noqa: F401 (a fixture)
 from tests.test_drainage import small, tiny
 
@@ -22,14 +22,8 @@ def test_drainage_two_ranks_match_one():
     many = gathered(comm, sim)
     many_row = case.row(sim)
     if comm.Get_rank() == 0:
-        one_case, single = setup(MPI.COMM_SELF, cfg)
-        for _ in range(steps):
-            single.advance()
-        ids, x, u = state(single)
-        o = np.argsort(ids)
-        assert np.array_equal(ids[o], many[0])
-        assert np.array_equal(x[o], many[1])
-        assert np.array_equal(u[o], many[2])
+        one_case, single = alone(cfg, steps)
+        assert_same_particles(single, many)
         one_row = one_case.row(single)
         for key, value in one_row.items():
             assert value == pytest.approx(many_row[key], rel=1e-10, abs=1e-12, nan_ok=True), key

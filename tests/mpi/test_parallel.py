@@ -26,6 +26,23 @@ def state(sim):
     return P.id.copy(), P.x.copy(), P.u.copy()
 
 
+def alone(cfg, steps):
+    """The same case on one rank (COMM_SELF), advanced `steps` steps: (case, sim)."""
+    case, sim = setup(MPI.COMM_SELF, cfg)
+    for _ in range(steps):
+        sim.advance()
+    return case, sim
+
+
+def assert_same_particles(sim, many):
+    """The one-rank run's particles, in id order, equal the gathered ones bit for bit."""
+    ids, x, u = state(sim)
+    o = np.argsort(ids)
+    assert np.array_equal(ids[o], many[0])
+    assert np.array_equal(x[o], many[1]), np.max(np.abs(x[o] - many[1]))
+    assert np.array_equal(u[o], many[2]), np.max(np.abs(u[o] - many[2]))
+
+
 def gathered(comm, sim):
     parts = comm.gather(state(sim), root=0)
     if comm.Get_rank() != 0:

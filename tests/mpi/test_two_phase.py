@@ -12,7 +12,7 @@ from dsph.analysis.measures import phase_sums
 from dsph.config import load
 from dsph.particles import FLUID
 from dsph.run import setup
-from tests.mpi.test_parallel import gathered, state
+from tests.mpi.test_parallel import alone, assert_same_particles, gathered
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -66,15 +66,9 @@ def test_two_phase_two_ranks_match_one(name):
     many_m = measures(sim, case, cfg)
     many_case = case.diagnostics(sim)  # the capillary rise's heights and surface fit
     if comm.Get_rank() == 0:
-        one_case, single = setup(MPI.COMM_SELF, cfg)
-        for _ in range(steps):
-            single.advance()
-        ids1, x1, u1 = state(single)
-        o = np.argsort(ids1)
-        assert np.array_equal(ids1[o], many[0])
-        assert np.array_equal(x1[o], many[1])
-        assert np.array_equal(u1[o], many[2])
-        assert np.abs(u1).max() > 0  # something moved
+        one_case, single = alone(cfg, steps)
+        assert_same_particles(single, many)
+        assert np.abs(single.particles.u).max() > 0  # something moved
         one_m = measures(single, one_case, cfg)
         # sums that cancel (mean velocities, balanced forces) are compared at the scale of
         # their family: the same summands in another order differ by round-off of that scale
@@ -82,7 +76,7 @@ def test_two_phase_two_ranks_match_one(name):
         scale = {}
         for key, value in one_m.items():
             scale[family[key]] = max(scale.get(family[key], 0.0), abs(value))
-        umax = float(np.abs(u1).max())
+        umax = float(np.abs(single.particles.u).max())
         scale["velocity_w"] = scale["velocity_n"] = umax
         mu = max(cfg["fluid"]["viscosity"], cfg["non_wetting"]["viscosity"])
         # P_C^va is a difference of two mean pressures of size p_0
