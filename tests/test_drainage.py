@@ -197,16 +197,36 @@ def test_reduced_sample_c30_keeps_c_s_mean_throat_and_porosity():
 def test_dispersion_width_between_the_asymptotes():
     """L_C (§6.3.3): from the last slice at the residual profile to the first still
     saturated, on constructed profiles with a known transition zone."""
-    from dsph.analysis.drainage import Profiles, dispersion_width, mean_dispersion_width
+    from dsph.analysis.drainage import (
+        Profiles,
+        dispersion_width,
+        dispersion_widths,
+        mean_dispersion_width,
+    )
 
     centres = (np.arange(20) + 0.5) * 1e-3
     residual = np.full(20, 0.1)
     front = np.clip((centres - 5.5e-3) / 6e-3, 0.0, 1.0) * 0.9 + 0.1  # 0.1 up to 1 over 6 mm
     assert dispersion_width(front, residual, centres, 0.02) == pytest.approx(6e-3)
     assert math.isnan(dispersion_width(np.ones(20), residual, centres, 0.02))
+    # a saturated slice trapped upstream and the last profile taken as its own residual
+    # (a run stopped before breakthrough) are not asymptotes
+    trapped, trapped_residual = front.copy(), residual.copy()
+    trapped[1] = trapped_residual[1] = 1.0
+    assert dispersion_width(trapped, trapped_residual, centres, 0.02) == pytest.approx(6e-3)
+    stopped_early = np.where(centres < 9e-3, 0.1, 1.0)  # the last profile of such a run
+    assert dispersion_width(front, stopped_early, centres, 0.02) == pytest.approx(6e-3)
+    assert math.isnan(dispersion_width(np.full(20, 0.1), residual, centres, 0.02))
     shifted = np.clip((centres - 8.5e-3) / 6e-3, 0.0, 1.0) * 0.9 + 0.1
     profiles = Profiles(time=np.array([0.0, 1.0, 2.0]), step=np.array([0, 1, 2]),
                         centres=centres, saturation=np.array([front, shifted, residual]))
     # the window 0.3 < S_w < 0.7 keeps the two snapshots with the zone inside the sample
     assert mean_dispersion_width(profiles, np.array([0.6, 0.5, 0.1]), 0.02) == pytest.approx(
         6e-3)
+    # a run stopped before breakthrough: its last profile is the residual one, and has no
+    # width against itself
+    unfinished = Profiles(time=profiles.time[:2], step=profiles.step[:2], centres=centres,
+                          saturation=np.array([front, shifted]))
+    widths = dispersion_widths(unfinished, 0.02)
+    assert math.isnan(widths[-1])
+    assert mean_dispersion_width(unfinished, np.array([0.6, 0.5]), 0.02) >= 0.0

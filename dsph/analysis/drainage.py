@@ -3,13 +3,16 @@ time and the width L_C(t) of the capillary dispersion zone,
 
     L_C(t) = X_u(t) - X_l(t),
 
-X_l the largest slice centre X1 at which S_w,dX1(X1, t) has come down to the residual profile
-at breakthrough S^B_w,dX1(X1) (within `tolerance`), X_u the smallest one at which it is still
-1 (within `tolerance`): the two points where the sigmoidal profile meets its asymptotes. The
-thesis writes it as the difference of argmin (S - S^B) and argmax (S - 1); on the discrete,
-noisy profiles of slices L_W / 20 wide the asymptotes are reached only within a tolerance,
-which is stated with every result. Its time average is taken over 0.3 < S_w(t) < 0.7, while
-the zone lies wholly inside the sample.
+X_l the end of the run of slices from the inlet at which S_w,dX1(X1, t) has come down to the
+residual profile at breakthrough S^B_w,dX1(X1) (within `tolerance`), X_u the start of the run
+of slices up to the outlet at which it is still 1 (within `tolerance`): the two points where
+the sigmoidal profile meets its asymptotes. The thesis writes it as the difference of argmin
+(S - S^B) and argmax (S - 1); on the discrete, noisy profiles of slices L_W / 20 wide the
+asymptotes are reached only within a tolerance, which is stated with every result. Counting
+only the runs that touch the inlet and the outlet keeps a saturated slice trapped upstream
+from being taken for the upper asymptote, and the saturated slices downstream of a run
+stopped before breakthrough for the lower one. Its time average is taken over
+0.3 < S_w(t) < 0.7, while the zone lies wholly inside the sample.
 """
 
 from __future__ import annotations
@@ -53,21 +56,30 @@ def read_profiles(outdir: Path) -> Profiles:
 
 def dispersion_width(profile: np.ndarray, residual: np.ndarray, centres: np.ndarray,
                      tolerance: float) -> float:
-    """L_C of one profile (module docstring); NaN where the profile reaches neither
-    asymptote (the zone is not wholly inside the sample)."""
-    at_residual = np.flatnonzero(profile - residual <= tolerance)
-    saturated = np.flatnonzero(profile >= 1.0 - tolerance)
-    if at_residual.size == 0 or saturated.size == 0:
+    """L_C of one profile (module docstring); NaN where the profile does not reach both
+    asymptotes with the zone between them (the zone is not wholly inside the sample)."""
+    at_residual = profile - residual <= tolerance
+    saturated = profile >= 1.0 - tolerance
+    lower = _leading_run(at_residual)
+    upper = saturated.size - _leading_run(saturated[::-1])
+    if lower == 0 or upper == saturated.size or upper < lower:
         return math.nan
-    return float(centres[saturated.min()] - centres[at_residual.max()])
+    return float(centres[upper] - centres[lower - 1])
+
+
+def _leading_run(flags: np.ndarray) -> int:
+    """How many of the first entries of `flags` are all true."""
+    false = np.flatnonzero(~flags)
+    return int(false[0]) if false.size else int(flags.size)
 
 
 def dispersion_widths(profiles: Profiles, tolerance: float = 0.05) -> np.ndarray:
     """L_C(t) at every snapshot, against the last profile as the residual one (the snapshot
-    at breakthrough)."""
+    at breakthrough); NaN at that last one, which has no zone of its own against itself."""
     residual = profiles.saturation[-1]
-    return np.array([dispersion_width(p, residual, profiles.centres, tolerance)
-                     for p in profiles.saturation])
+    widths = [dispersion_width(p, residual, profiles.centres, tolerance)
+              for p in profiles.saturation[:-1]]
+    return np.array(widths + [math.nan])
 
 
 def mean_dispersion_width(profiles: Profiles, sample_saturation: np.ndarray,
