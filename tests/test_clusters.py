@@ -148,6 +148,21 @@ def test_saturations_are_the_clusters_volumes_over_the_fluid(drainage):
     assert tot["saturation_w_connected"] == pytest.approx(connected / fluid, rel=1e-12)
 
 
+def test_connected_saturation_counts_only_the_sample(drainage):
+    """With the sample x < 110 dx, the reservoir's own w is not in the sample's connected
+    saturation: only the part of the blob touching the reservoir that lies in the sample."""
+    scene, _ = drainage
+    sample = scene.x[:, 0] < 110 * DX
+    fluid = np.count_nonzero((scene.phase != S) & sample)
+    result = clusters.analyse(scene.x, scene.ids, scene.phase, scene.volume, scene.pressure,
+                              scene.domain, DX, scene.reservoir, fluid * DX**2, sample=sample)
+    touching = np.count_nonzero(scene.masks["touch"] & sample)
+    assert 0 < touching < np.count_nonzero(scene.masks["touch"])
+    assert result.totals["saturation_w_connected"] == pytest.approx(touching / fluid,
+                                                                    rel=1e-12)
+    assert result.totals["clusters_disconnected"] == 4
+
+
 def test_cluster_cut_by_the_periodic_boundary_is_one(drainage):
     scene, result = drainage
     t = result.table

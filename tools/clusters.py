@@ -92,7 +92,7 @@ def analyse_snapshot(snapshot: Path, rundir: Path, args) -> tuple[ClusterAnalysi
         kh = kernel_spec(str(a["kernel"])).support * float(a["h"])
         bulk = no_other_fluid_within(x, phase, domain, args.bulk_kh * kh)
     result = analyse(x, s["id"], phase, volume, s["pressure"], domain, dx, reservoir,
-                     fluid_volume, bulk=bulk, connection=args.connection,
+                     fluid_volume, bulk=bulk, sample=sample, connection=args.connection,
                      film_ratio=args.film_ratio)
     meta = {"snapshot": str(snapshot), "time": float(a["time"]), "step": int(a["step"]),
             "particles": len(x), "dim": dim, "dx": dx, "fluid_volume": fluid_volume,

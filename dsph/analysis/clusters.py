@@ -546,15 +546,27 @@ def no_other_fluid_within(x: np.ndarray, phase: np.ndarray, domain: Domain, radi
 
 
 # ------------------------------------------------------------------ serial entry
+def connected_volume(labels: np.ndarray, volume: np.ndarray, disconnected: np.ndarray,
+                     sample: np.ndarray | None) -> float:
+    """Σ V of the wetting particles (labels: their cluster ids) in clusters joined to the
+    reservoir, i.e. not in `disconnected`, and in the sample (mask; None: all)."""
+    joined = ~np.isin(labels, disconnected)
+    if sample is not None:
+        joined &= sample
+    return float(np.sum(volume[joined]))
+
+
 def check_inputs(x: np.ndarray, ids: np.ndarray, phase: np.ndarray, volume: np.ndarray,
                  pressure: np.ndarray, reservoir: np.ndarray, bulk: np.ndarray | None,
-                 domain: Domain, dx: float, fluid_volume: float, connection: float) -> None:
+                 domain: Domain, dx: float, fluid_volume: float, connection: float,
+                 sample: np.ndarray | None = None) -> None:
     """One-line errors for arrays that do not belong together or bad scalars."""
     if x.ndim != 2 or x.shape[1] != domain.dim:
         raise ValueError(f"positions must be (n, {domain.dim}) for this domain, not {x.shape}")
     n = len(x)
     for name, a in (("ids", ids), ("phase", phase), ("volume", volume),
-                    ("pressure", pressure), ("reservoir", reservoir), ("bulk", bulk)):
+                    ("pressure", pressure), ("reservoir", reservoir), ("bulk", bulk),
+                    ("sample", sample)):
         if a is not None and np.shape(a) != (n,):
             raise ValueError(f"{name} must have one value per particle ({n}), not shape "
                              f"{np.shape(a)}")
@@ -567,7 +579,8 @@ def check_inputs(x: np.ndarray, ids: np.ndarray, phase: np.ndarray, volume: np.n
 
 def analyse(x: np.ndarray, ids: np.ndarray, phase: np.ndarray, volume: np.ndarray,
             pressure: np.ndarray, domain: Domain, dx: float, reservoir: np.ndarray,
-            fluid_volume: float, *, bulk: np.ndarray | None = None, wetting: int = 0,
+            fluid_volume: float, *, bulk: np.ndarray | None = None,
+            sample: np.ndarray | None = None, wetting: int = 0,
             non_wetting: int = 1, connection: float = CONNECTION,
             film_ratio: float = FILM_RATIO, euler_phases: Sequence[int] | None = None
             ) -> ClusterAnalysis:
@@ -577,10 +590,12 @@ def analyse(x: np.ndarray, ids: np.ndarray, phase: np.ndarray, volume: np.ndarra
 
     x (n, dim) positions, ids (global particle ids), phase codes, volume V = 1 / n_i,
     pressure; reservoir: mask of the particles in the wetting reservoir's region; bulk: mask
-    of the particles whose pressures P_C^bbox averages (None: all of n and w); connection in
-    units of dx."""
+    of the particles whose pressures P_C^bbox averages (None: all of n and w); sample: mask
+    of the particles of the sample, whose connected wetting volume `saturation_w_connected`
+    counts (None: all; the reservoir's own w is not in a sample's saturation); connection
+    in units of dx."""
     check_inputs(x, ids, phase, volume, pressure, reservoir, bulk, domain, dx, fluid_volume,
-                 connection)
+                 connection, sample)
     xw_all, k0_all = wrap_into_box(x, domain)
     w = np.flatnonzero(phase == wetting)
     xw, k0 = xw_all[w], k0_all[w]
@@ -597,7 +612,8 @@ def analyse(x: np.ndarray, ids: np.ndarray, phase: np.ndarray, volume: np.ndarra
     sums_n, sums_w = pressure_sums(geometry, xw_all, volume, pressure, phase, bulk, domain,
                                    wetting, non_wetting)
     table = ClusterTable.build(disc, geometry, sums_n, sums_w, film_ratio)
-    connected = float(np.sum(sums.volume[sums.reservoir > 0]))
+    connected = connected_volume(labels, volume[w], disc.cluster,
+                                 None if sample is None else sample[w])
     return ClusterAnalysis(table, totals(table, len(sums.cluster), connected, fluid_volume),
                            {} if euler_phases is not None and len(euler_phases) == 0
                            else euler_characteristics(x, phase, domain, dx, euler_phases))

@@ -50,6 +50,7 @@ from dsph.analysis.clusters import (
     canonical_positions,
     check_inputs,
     components_with_images,
+    connected_volume,
     hull_inputs,
     pressure_sums,
     totals,
@@ -71,6 +72,7 @@ def analyse_distributed(comm: MPI.Comm, slabs: Slabs, domain: Domain, x: np.ndar
                         ids: np.ndarray, phase: np.ndarray, volume: np.ndarray,
                         pressure: np.ndarray, dx: float, reservoir: np.ndarray,
                         fluid_volume: float, *, bulk: np.ndarray | None = None,
+                        sample: np.ndarray | None = None,
                         wetting: int = 0, non_wetting: int = 1,
                         connection: float = CONNECTION, film_ratio: float = FILM_RATIO,
                         euler_phases: Sequence[int] | None = None,
@@ -80,7 +82,7 @@ def analyse_distributed(comm: MPI.Comm, slabs: Slabs, domain: Domain, x: np.ndar
     every rank returns the whole table, totals and Euler characteristics (of the phases
     `euler_phases`: all codes present by default, none for an empty sequence)."""
     check_inputs(x, ids, phase, volume, pressure, reservoir, bulk, domain, dx, fluid_volume,
-                 connection)
+                 connection, sample)
     excess = comm_clusters.owned_excess(comm, x, slabs, domain)
     width = MARGIN * max(connection * dx + excess, (1.0 + reach) * dx)
     halo = comm_clusters.HaloCopies(comm, x, slabs, domain, width)
@@ -99,7 +101,8 @@ def analyse_distributed(comm: MPI.Comm, slabs: Slabs, domain: Domain, x: np.ndar
     both = sums_over_ranks(comm, np.concatenate([sums_n.ravel(), sums_w.ravel()]))
     sums_n, sums_w = both[:sums_n.size].reshape(-1, 3), both[sums_n.size:].reshape(-1, 3)
     table = ClusterTable.build(disc, geometry, sums_n, sums_w, film_ratio)
-    connected = sum_over_ranks(comm, float(np.sum(sums.volume[sums.reservoir > 0])))
+    connected = sum_over_ranks(comm, connected_volume(
+        labelling.cluster, volume[w], disc.cluster, None if sample is None else sample[w]))
     chis = {} if euler_phases is not None and len(euler_phases) == 0 else euler_distributed(
         comm, slabs, domain, x, phase, halo, halo_phase, dx, euler_phases, reach)
     return ClusterAnalysis(table, totals(table, labelling.clusters, connected, fluid_volume),
@@ -215,10 +218,11 @@ def present_phases(comm: MPI.Comm, phase: np.ndarray) -> list[int]:
 
 
 def analyse_simulation(sim: Simulation, reservoir: np.ndarray, fluid_volume: float, *,
-                       bulk: np.ndarray | None = None, **options) -> ClusterAnalysis:
+                       bulk: np.ndarray | None = None, sample: np.ndarray | None = None,
+                       **options) -> ClusterAnalysis:
     """analyse_distributed on a run's current state (collective): owned positions, ids and
     phases, the pressures and number densities of `sim.state_fields()` (V = 1 / n for the
-    fluid), the w phase (0) against n (1). reservoir and bulk: masks over the owned
+    fluid), the w phase (0) against n (1). reservoir, bulk and sample: masks over the owned
     particles (e.g. `sim.particles.x[:, 0] > x_res`); options as analyse_distributed's."""
     P = sim.particles
     fields = sim.state_fields()
@@ -227,4 +231,4 @@ def analyse_simulation(sim: Simulation, reservoir: np.ndarray, fluid_volume: flo
     volume[fluid] = 1.0 / fields.number_density[fluid]
     return analyse_distributed(sim.comm, sim.slabs, sim.domain, P.x, P.id, P.phase, volume,
                                fields.pressure, sim.num.dx, reservoir, fluid_volume,
-                               bulk=bulk, **options)
+                               bulk=bulk, sample=sample, **options)

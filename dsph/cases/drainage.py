@@ -496,7 +496,8 @@ class Drainage(Case):
         nd = sim.state_fields().number_density
         in_sample = (P.kind == FLUID) & (P.x[:, 0] >= 0.0) & (P.x[:, 0] < self.L_W)
         fluid_volume = reductions.sum_over_ranks(sim.comm, float(np.sum(1.0 / nd[in_sample])))
-        analysis = analyse_simulation(sim, P.x[:, 0] > self.x_w_res, fluid_volume)
+        analysis = analyse_simulation(sim, P.x[:, 0] > self.x_w_res, fluid_volume,
+                                      sample=in_sample)
         return analysis, fluid_volume
 
     def phase_picture(self, sim) -> np.ndarray:

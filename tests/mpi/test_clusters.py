@@ -43,15 +43,17 @@ def random_scene(shape, seed, threshold, smoothing=2.0):
 
 def serial_and_distributed(comm, scene, axis, reservoir, slabs=None):
     """clusters.analyse of all particles and analyse_distributed with each rank owning the
-    particles whose lattice site lies in its slab (equal slabs unless given)."""
+    particles whose lattice site lies in its slab (equal slabs unless given); the sample,
+    whose connected volume counts, is the first 3/4 along e1."""
     dom = scene["domain"]
-    fluid_volume = float(np.sum(scene["volume"][scene["phase"] != 2]))
+    sample = scene["sites"][:, 0] < 0.75 * dom.length[0]
+    fluid_volume = float(np.sum(scene["volume"][(scene["phase"] != 2) & sample]))
     args = (scene["x"], scene["ids"], scene["phase"], scene["volume"], scene["pressure"])
-    serial = clusters.analyse(*args, dom, DX, reservoir, fluid_volume)
+    serial = clusters.analyse(*args, dom, DX, reservoir, fluid_volume, sample=sample)
     slabs = slabs or equal_slabs(dom, axis, comm.Get_size(), DX, 4 * DX)
     mine = slabs.owner(scene["sites"][:, axis]) == comm.Get_rank()
     parallel = analyse_distributed(comm, slabs, dom, *(a[mine] for a in args), DX,
-                                   reservoir[mine], fluid_volume)
+                                   reservoir[mine], fluid_volume, sample=sample[mine])
     return serial, parallel
 
 
