@@ -44,7 +44,8 @@ RESTART_MUTABLE = {("time", "t_end"), ("time", "max_steps"), ("case", "name"),
 RESTART_MUTABLE_SECTIONS = {"output", "checkpoint"}
 # a new run may start from another run's particles (--initial-state) with a different drive,
 # time span and sound speed; the geometry, resolution, kernel and fluid must be the same
-INITIAL_STATE_MUTABLE = {("sph", "density_variation"), ("sph", "reference_velocity"),
+INITIAL_STATE_MUTABLE = {("sph", "density_variation"), ("sph", "pressure_density_variation"),
+                         ("sph", "reference_velocity"),
                          ("sph", "reference_length"), ("parallel", "skin")}
 INITIAL_STATE_MUTABLE_SECTIONS = {"body_force", "time", "steady", "checks"}
 

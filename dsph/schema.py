@@ -140,6 +140,12 @@ CORE_SCHEMA: dict[str, dict[str, Key]] = {
                          "or 1.7 (wendland_c4)", optional=True, check=positive),
         "density_variation": Key("float", 0.01, "target relative density fluctuation "
                                  "Delta rho in the sound speed (3.68)", check=fraction),
+        "pressure_density_variation": Key("float", 0.05, "relative density change allowed "
+                                          "for the pressure difference a case expects beyond "
+                                          "(3.68)'s scales (drainage: the viscous drop across "
+                                          "the sample); the thesis keeps density fluctuations "
+                                          "of two-phase runs below 5 % (§2.3)",
+                                          check=fraction),
         "scheme": Key("str", "thesis", "how the particles move and what the momentum balance "
                       "holds: thesis (§3.5: particles move with u) or transport (Adami et al. "
                       "2013: particles move with u + du, du from the background pressure p_b "

@@ -47,6 +47,39 @@ def test_viscosities_and_piston_speed_give_back_ca_m_and_re():
     assert 10.0 * u * 0.4e-3 / min(mu_n, mu_w) == pytest.approx(0.7, rel=1e-12)  # max(Re)
 
 
+def test_sound_speed_holds_the_expected_pressure_drop_within_its_budget():
+    """At M = 0.1 the viscous drop of w across the sample (Darcy, k_I of the square array of
+    the sample's porosity and mean diameter, Sangani & Acrivos) and through the barrier sets
+    the sound speed: rho c^2 pressure_density_variation equals the expected drop."""
+    from dsph.analysis.references import square_cylinders_k_over_d2
+    from dsph.run.build import derived_numbers
+
+    keys = {"capillary_number": 1e-2, "viscosity_ratio": 0.1, "reynolds": 0.7}
+    cfg = small(drainage=keys)
+    case = Drainage(cfg)
+    k = square_cylinders_k_over_d2(case.packing.porosity) * np.mean(case.packing.diameters)**2
+    assert case.k_I == pytest.approx(k, rel=1e-12)
+    mu_w = cfg["fluid"]["viscosity"]
+    assert case.pressure_drops["sample"] == pytest.approx(mu_w * case.U_P * case.L_W / k,
+                                                          rel=1e-12)
+    # the entry pressure of the barrier's slits, 2 sigma cos(theta) / w_c
+    assert case.pressure_drops["barrier_entry"] == pytest.approx(
+        2 * 5e-3 * math.cos(math.radians(30.0)) / (8.0 * case.dx), rel=1e-9)
+    drop = sum(case.pressure_drops.values())
+    assert drop > 5 * 2 * 5e-3 * math.cos(math.radians(30.0)) / 0.4e-3  # >> P_C^ref
+    assert derived_numbers(cfg, case)["c2"] * 10.0 * 0.05 == pytest.approx(drop, rel=1e-9)
+    # a measured k_I replaces the estimate
+    measured = Drainage(small(drainage={**keys, "permeability": k / 4}))
+    assert measured.pressure_drops["sample"] == pytest.approx(
+        4 * case.pressure_drops["sample"], rel=1e-12)
+
+
+def test_a_sample_without_a_permeability_estimate_asks_for_k_i():
+    with pytest.raises(ConfigError, match="permeability: no regular-array estimate at "
+                                          "porosity 0.999; give the sample's k_I"):
+        Drainage(small(drainage={"grains": [[2e-3, 1.5e-3, 0.1e-3]]}))
+
+
 def test_a_piston_that_would_enter_the_sample_is_refused_with_the_remedy():
     with pytest.raises(ConfigError, match="raise n_reservoir to .* or lower \\[time\\] t_end"):
         Drainage(small(time={"t_end": 1.0}))
@@ -58,7 +91,7 @@ def test_a_fibre_crossing_the_sample_face_is_refused():
 
 
 def test_grains_are_periodic_along_e2_and_bounded_along_e1():
-    case = Drainage(small(drainage={"grains": [[1e-3, 0.0, 0.4e-3]]}))
+    case = Drainage(small(drainage={"grains": [[1e-3, 0.0, 0.4e-3]], "permeability": 1e-8}))
     x = np.array([[1e-3, 0.1e-3], [1e-3, 2.9e-3], [2e-3, 1.5e-3], [-1e-3, 0.0]])
     d = case.packing.signed_distance(x)
     assert d == pytest.approx([-0.1e-3, -0.1e-3, math.hypot(1e-3, 1.5e-3) - 0.2e-3,
@@ -179,6 +212,15 @@ def tiny(**extra):
     for section, keys in extra.items():
         raw.setdefault(section, {}).update(keys)
     return small(**raw)
+
+
+def test_reduced_sample_c15_is_half_of_c30_with_c_s_porosity():
+    from dsph.geometry.fibres import drainage_sample
+
+    p = drainage_sample("C15")
+    assert len(p.diameters) == 15 and p.box == (6e-3, 8.7e-3)
+    assert p.porosity == pytest.approx(0.443, abs=1e-9)
+    assert np.mean(p.diameters) == pytest.approx(1.60e-3, rel=0.1)
 
 
 def test_reduced_sample_c30_keeps_c_s_mean_throat_and_porosity():

@@ -69,6 +69,12 @@ class Case:
         """(U_ref, L_ref) for the sound speed (3.68)."""
         raise NotImplementedError
 
+    def pressure_scale(self) -> float:
+        """A pressure difference [Pa] the case expects across its fluid that the reference
+        scales of (3.68) do not foresee (the drainage's viscous drop across its sample); the
+        sound speed keeps it within [sph] pressure_density_variation. None by default."""
+        return 0.0
+
     def build(self, rank: int, slab: tuple[float, float], axis: int) -> InitialParticles:
         raise NotImplementedError
 

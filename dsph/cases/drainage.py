@@ -48,6 +48,7 @@ import numpy as np
 
 from dsph.analysis import measures, two_phase
 from dsph.analysis.distributed_clusters import analyse_simulation
+from dsph.analysis.references import sc_spheres_k_over_d2, square_cylinders_k_over_d2
 from dsph.analysis.throats import packing_statistics
 from dsph.cases.base import Case, InitialParticles
 from dsph.domain import Domain
@@ -220,7 +221,8 @@ class Drainage(Case):
     SCHEMA = {
         "packing": Key("str", None, "the sample: microstructure A, B or C of Table 6.1 "
                        "(20 x 15 mm, dsph.geometry.fibres.DRAINAGE), the reduced C30 (30 "
-                       "fibres, 12 x 8.7 mm, DRAINAGE_REDUCED) or a packing file "
+                       "fibres, 12 x 8.7 mm) or C15 (15 fibres, 6 x 8.7 mm) of "
+                       "DRAINAGE_REDUCED, or a packing file "
                        "(.npz of dsph.geometry.packing.save_packing, e1 bounded, the other "
                        "axes periodic); or leave it out and give sample and grains",
                        optional=True),
@@ -232,6 +234,13 @@ class Drainage(Case):
         "throat_size": Key("float", None, "mean pore-throat size m_N [m]; default: the "
                            "Gaussian fit of the sample's Delaunay throats (§6.2.2)",
                            optional=True, check=positive),
+        "permeability": Key("float", None, "intrinsic permeability k_I of the sample [m^2] "
+                            "(e.g. from a single-phase run on it), for the sound speed: the "
+                            "viscous drop max(mu) U_P L_W / k_I across the sample must fit "
+                            "[sph] pressure_density_variation; default: a square (2D) or "
+                            "simple cubic (3D) array of the sample's porosity and mean grain "
+                            "diameter (Sangani & Acrivos; Zick & Homsy)", optional=True,
+                            check=positive),
         "resolution": Key("float", 14.0, "m_N / dx (thesis: 14, and 19 for Ca = 1e-2, "
                           "M = 0.1)", check=at_least(4)),
         "capillary_number": Key("float", 1e-2, "Ca = mu_n U_P / sigma_wn (6.1)",
@@ -330,6 +339,13 @@ class Drainage(Case):
         self.max_re = rho * self.U_P * self.m_N / min(self.mu_n, self.mu_w)
         if self.max_re > 1.0 + 1e-9:
             log.warning("drainage: max(Re) = %.3g > 1 (§6.2.2 keeps it below 1)", self.max_re)
+        self.k_I = p["permeability"] or self._estimated_permeability(src)
+        self.pressure_drops = self._expected_pressure_drops()
+        log.info("drainage: expected pressure drop %.4g Pa (viscous across the sample %.4g Pa "
+                 "with k_I = %.3g m^2, through the barrier %.4g Pa, its entry pressure %.4g "
+                 "Pa); the sound speed keeps it within [sph] pressure_density_variation",
+                 sum(self.pressure_drops.values()), self.pressure_drops["sample"], self.k_I,
+                 self.pressure_drops["barrier"], self.pressure_drops["barrier_entry"])
 
     # geometry ------------------------------------------------------------------
     @property
@@ -353,7 +369,42 @@ class Drainage(Case):
 
     def reference_scales(self) -> tuple[float, float]:
         # the mean pore speed; the capillary term of (3.68) over m_N dominates the sound speed
+        # unless the viscous drop across the sample (pressure_scale) does
         return self.U_P / 0.4, self.m_N
+
+    def pressure_scale(self) -> float:
+        return sum(self.pressure_drops.values())
+
+    def _estimated_permeability(self, where: str) -> float:
+        """k_I of a regular array of the sample's porosity and mean grain diameter: an
+        estimate for the sound speed (a random packing is more permeable, so it errs on the
+        safe side); inf for a sample without grains."""
+        if self.packing is None:
+            return math.inf
+        porosity = self.packing.porosity
+        k_over_d2 = (square_cylinders_k_over_d2(porosity) if self.dim == 2
+                     else sc_spheres_k_over_d2(porosity))
+        if k_over_d2 is None:
+            raise ConfigError(f"{where}: [drainage] permeability: no regular-array estimate "
+                              f"at porosity {porosity:.3f}; give the sample's k_I in m^2 "
+                              f"(a single-phase run on it: docs/porous_media.md)")
+        return k_over_d2 * float(np.mean(self.packing.diameters)) ** 2
+
+    def _expected_pressure_drops(self) -> dict[str, float]:
+        """What the pistons must overcome at U_P [Pa]: the viscous drop across the sample
+        (the more viscous phase filling it, Darcy's law with k_I), the w flow through the
+        barrier's channels (plane Poiseuille in 2D slits, square ducts in 3D) and the
+        barrier's entry pressure, 2 sigma cos(theta) / w_c (slits; 4 ... / w_c for holes)."""
+        mu = max(self.mu_n, self.mu_w)
+        open_fraction = float(np.prod([n * self.channel / period for n, period
+                                       in zip(self.channels, self.periods, strict=True)]))
+        u_channel = self.U_P / open_fraction
+        duct = 12.0 if self.dim == 2 else 28.45  # Poiseuille coefficients: slit, square duct
+        thickness = self.barrier_cols * self.dx
+        entry = 2.0 * self.sigma * math.cos(math.radians(self.theta)) / self.channel
+        return {"sample": mu * self.U_P * self.L_W / self.k_I,
+                "barrier": duct * self.mu_w * u_channel * thickness / self.channel**2,
+                "barrier_entry": entry * (2.0 if self.dim == 3 else 1.0)}
 
     def barrier_distance(self, x: np.ndarray) -> np.ndarray:
         """Signed distance to the barrier's solid (> 0 outside it): the plate

@@ -98,6 +98,13 @@ DRAINAGE_REDUCED = {
     "C30": {"count": 30, "porosity": 0.443, "diameter": 1.60e-3, "diameter_std": 0.44e-3,
             "min_gap": 0.1e-3, "face_gap": 0.4e-3, "shell": 1.00e-3, "seed": 28,
             "box": (12e-3, 8.7e-3)},
+    # half C30's length: half the viscous drop across the sample (which sets the sound
+    # speed at M = 0.1) and half the pore volume to displace; seed 12 of 30 has the widest
+    # narrowest cross-section (17 % open; seed 0's column of near-touching fibres, 7 % open,
+    # cost four times the regular-array estimate of the drop: docs/drainage.md)
+    "C15": {"count": 15, "porosity": 0.443, "diameter": 1.60e-3, "diameter_std": 0.44e-3,
+            "min_gap": 0.1e-3, "face_gap": 0.4e-3, "shell": 1.00e-3, "seed": 12,
+            "box": (6e-3, 8.7e-3)},
 }
 
 

@@ -44,7 +44,8 @@ def derived_numbers(cfg: Config, case: Case) -> dict[str, float]:
     fluids = fluid_phases(cfg)
     sigma = cfg["tension"]["wn"]
     body = float(np.linalg.norm(cfg["body_force"]["acceleration"]))
-    c2_phases = sound_speeds_squared(cfg, u_ref, l_ref)
+    pressure_scale = case.pressure_scale()
+    c2_phases = sound_speeds_squared(cfg, u_ref, l_ref, pressure_scale)
     c2 = max(c2_phases)
     rho_c2 = max(c * rho for c, (rho, _) in zip(c2_phases, fluids, strict=True))
     dt_stable = eos.stable_time_step(h, math.sqrt(c2), *eos.viscous_limit_pair(fluids), body,
@@ -55,6 +56,7 @@ def derived_numbers(cfg: Config, case: Case) -> dict[str, float]:
         raise ConfigError(f"{cfg.source}: [time] dt: {dt:g} s exceeds the stability bound "
                           f"(3.67) of {dt_stable:g} s; remove it or choose a smaller value")
     return {"dx": dx, "h": h, "cutoff": spec.support * h, "u_ref": u_ref, "l_ref": l_ref,
+            "pressure_scale": pressure_scale,
             "c2": c2, "sound_speed": math.sqrt(c2), "dt_stable": dt_stable,
             "dt_viscous": dt_viscous,
             "dt": dt if dt is not None else dt_stable,
@@ -62,11 +64,16 @@ def derived_numbers(cfg: Config, case: Case) -> dict[str, float]:
             "p_b": cfg["sph"]["transport_pressure"] * rho_c2}
 
 
-def sound_speeds_squared(cfg: Config, u_ref: float, l_ref: float) -> list[float]:
-    """c^2 of (3.68) for each fluid phase, in phase order, from the reference scales."""
+def sound_speeds_squared(cfg: Config, u_ref: float, l_ref: float,
+                         pressure_scale: float = 0.0) -> list[float]:
+    """c^2 of (3.68) for each fluid phase, in phase order, from the reference scales, and at
+    least pressure_scale / (rho_0 [sph] pressure_density_variation): the case's expected
+    pressure difference (Case.pressure_scale) within that density budget."""
     body = float(np.linalg.norm(cfg["body_force"]["acceleration"]))
-    return [eos.sound_speed_squared(u_ref, l_ref, mu, rho, body,
-                                    cfg["sph"]["density_variation"], cfg["tension"]["wn"])
+    budget = cfg["sph"]["pressure_density_variation"]
+    return [max(eos.sound_speed_squared(u_ref, l_ref, mu, rho, body,
+                                        cfg["sph"]["density_variation"], cfg["tension"]["wn"]),
+                pressure_scale / (rho * budget))
             for rho, mu in fluid_phases(cfg)]
 
 
@@ -214,7 +221,8 @@ def phase_properties(cfg: Config, derived: dict[str, float]
     fluids = fluid_phases(cfg)
     rho0 = np.array([r for r, _ in fluids] + [fluids[0][0]])
     mu = np.array([m for _, m in fluids] + [fluids[0][1]])
-    c2_by_phase = sound_speeds_squared(cfg, derived["u_ref"], derived["l_ref"])
+    c2_by_phase = sound_speeds_squared(cfg, derived["u_ref"], derived["l_ref"],
+                                       derived["pressure_scale"])
     c2 = np.array(c2_by_phase + [c2_by_phase[0]])
     return rho0, mu, c2
 

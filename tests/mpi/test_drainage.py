@@ -93,6 +93,9 @@ def test_a_tiny_drainage_reaches_breakthrough_on_two_ranks(shared_dir):  # noqa:
         rows = np.genfromtxt(d / "diagnostics.csv", delimiter=",", names=True)
         s_w = rows["S_w"]
         assert np.all(np.diff(s_w) <= 1e-3) and s_w[-1] < 0.2 < 0.7 < s_w[0]
+        # the expected drop (viscous, barrier, entry) within the sound speed's 5 % budget,
+        # 1 % more for the fluctuations of (3.68)
+        assert rows["max_density_error"].max() < 0.06
         pores = summary["sample"][0] * summary["sample"][1]  # no more than the sample
         v_n = (rows["S_n"] - rows["S_n"][0])
         rate = np.polyfit(rows["time"], v_n, 1)[0]
