@@ -110,6 +110,26 @@ def test_fibre_builder_errors_name_the_key():
         fibre_case(arrangement="narvaez", tmp_resolution=101)
 
 
+def test_drainage_sample_as_a_periodic_fibre_array_keeps_its_fibres():
+    """arrangement = drainage: the drainage preset's fibres, periodic along both axes (its
+    face gaps meet across e1), S2 a whole number of dx and S1 within dx / 2 of the sample."""
+    from dsph.geometry.fibres import drainage_sample
+
+    case = fibre_case(arrangement="drainage", packing="C15", tmp_resolution=73)
+    sample, geo = drainage_sample("C15"), case.geometry
+    assert geo.periodic == (True, True)
+    assert np.array_equal(geo.centres, sample.centres)
+    assert np.array_equal(geo.diameters, sample.diameters)
+    s1, s2 = np.subtract(geo.hi, geo.lo)
+    assert s2 == pytest.approx(8.7e-3, rel=1e-12)
+    assert s2 / case.dx == pytest.approx(round(s2 / case.dx), abs=1e-9)
+    assert abs(s1 - 6e-3) <= 0.5 * case.dx and s1 / case.dx == pytest.approx(73, abs=1)
+    with pytest.raises(ConfigError, match=r"\[fibres\] packing: give it with arrangement"):
+        fibre_case(arrangement="random", packing="C15", porosity=0.7, diameter=1e-4)
+    with pytest.raises(ConfigError, match=r"\[fibres\] porosity: the drainage preset"):
+        fibre_case(arrangement="drainage", packing="C15", porosity=0.5)
+
+
 # ---------------------------------------------------------------- images
 def disc_image(n=40, radius=12):
     i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")

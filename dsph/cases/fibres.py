@@ -7,16 +7,28 @@ from __future__ import annotations
 import math
 
 from dsph.cases.porous_flow import PorousFlow
-from dsph.geometry.fibres import NARVAEZ, random_packing, square_array
+from dsph.geometry.fibres import (
+    NARVAEZ,
+    FibrePacking,
+    drainage_sample,
+    random_packing,
+    square_array,
+)
 from dsph.geometry.microstructure import GeometryError
 from dsph.schema import ConfigError, Key, at_least, fraction, non_negative, positive
 
 
 class FibreFlow(PorousFlow):
     SCHEMA = {
-        "arrangement": Key("str", "random", "square (one fibre per periodic cell), random, or "
+        "arrangement": Key("str", "random", "square (one fibre per periodic cell), random, "
                            "narvaez (the preset of §5.2: S2 = 0.4 S1, 266 fibres, porosity "
-                           "0.6373, minimum gap r/2)", choices=("square", "random", "narvaez")),
+                           "0.6373, minimum gap r/2) or drainage (the sample of a drainage "
+                           "`packing`, made periodic along e1 too: its k_I)",
+                           choices=("square", "random", "narvaez", "drainage")),
+        "packing": Key("str", None, "arrangement drainage: the drainage preset A, B, C, C30 or "
+                       "C15; S1 and S2 are its box (S1 rounded to whole dx, which its face "
+                       "gaps absorb) and resolution counts the particles along S1",
+                       optional=True),
         "length": Key("float", 1e-3, "box side S1 along x [m] (square: the cell side)",
                       check=positive),
         "aspect": Key("float", None, "S2 / S1 (random; default 1, narvaez 0.4)", optional=True,
@@ -44,11 +56,17 @@ class FibreFlow(PorousFlow):
                               f"parallel fibres); set dim = 2")
         p = dict(self.params)
         where = f"{cfg.source}: [fibres]"
+        if (p["arrangement"] == "drainage") != (p["packing"] is not None):
+            raise ConfigError(f"{where} packing: give it with arrangement = \"drainage\" "
+                              f"and only then")
         try:
-            geometry = self._geometry(p, where)
+            if p["arrangement"] == "drainage":
+                geometry, dx = drainage_sample_periodic(p, where)
+            else:
+                geometry, dx = self._geometry(p, where), p["length"] / p["resolution"]
         except GeometryError as err:
             raise ConfigError(f"{where} {err}") from None
-        self._set_geometry(geometry, p["length"] / p["resolution"])
+        self._set_geometry(geometry, dx)
 
     @staticmethod
     def _geometry(p: dict, where: str):
@@ -87,6 +105,20 @@ class FibreFlow(PorousFlow):
                               count=p["count"], diameter_std=p["diameter_std"],
                               min_gap=(p["min_gap"] or 0.0) * (p["diameter"] or _mean_d(p, box)),
                               seed=p["seed"])
+
+
+def drainage_sample_periodic(p: dict, where: str) -> tuple[FibrePacking, float]:
+    """A drainage preset's fibres in its box made periodic along e1 as well, and dx: S2 a
+    whole number of dx with about `resolution` spacings along S1, S1 rounded to whole dx."""
+    for key in ("aspect", "porosity", "count", "diameter", "min_gap"):
+        if p[key] is not None:
+            raise ConfigError(f"{where} {key}: the drainage preset fixes the fibres; remove "
+                              f"{key}")
+    sample = drainage_sample(p["packing"])
+    s1, s2 = sample.box
+    dx = s2 / max(1, round(s2 * p["resolution"] / s1))
+    box = (round(s1 / dx) * dx, s2)
+    return FibrePacking(sample.centres, sample.diameters, box, (True, True)), dx
 
 
 def _mean_d(p: dict, box: tuple[float, float]) -> float:
