@@ -340,6 +340,11 @@ class Drainage(Case):
         if self.max_re > 1.0 + 1e-9:
             log.warning("drainage: max(Re) = %.3g > 1 (§6.2.2 keeps it below 1)", self.max_re)
         self.k_I = p["permeability"] or self._estimated_permeability(src)
+        if p["permeability"] is None and self.packing is not None:
+            log.warning("drainage: [drainage] permeability not given; the regular-array "
+                        "estimate %.3g m^2 can be several times the sample's k_I (C15: 5x), "
+                        "and the run then stops on the density check: measure k_I as "
+                        "docs/drainage.md shows", self.k_I)
         self.pressure_drops = self._expected_pressure_drops()
         log.info("drainage: expected pressure drop %.4g Pa (viscous across the sample %.4g Pa "
                  "with k_I = %.3g m^2, through the barrier %.4g Pa, its entry pressure %.4g "
