@@ -272,3 +272,19 @@ def test_dispersion_width_between_the_asymptotes():
     widths = dispersion_widths(unfinished, 0.02)
     assert math.isnan(widths[-1])
     assert mean_dispersion_width(unfinished, np.array([0.6, 0.5]), 0.02) >= 0.0
+
+
+def test_disconnected_composition_is_each_class_share_of_s_w_d():
+    """Fig. 6.17's stacked shares: each class' saturation over S_w,D, summing to one."""
+    from dsph.analysis.drainage import disconnected_composition
+
+    totals = {"saturation_w_disconnected": 0.08, "saturation_film": 0.02,
+              "saturation_cap": 0.05, "saturation_pendular": 0.01,
+              "saturation_unresolved": 0.0, "saturation_spanning": 0.0}
+    shares = disconnected_composition(totals)
+    assert shares["S_w_D"] == 0.08
+    assert (shares["share_film"], shares["share_cap"], shares["share_pendular"]) == \
+        pytest.approx((0.25, 0.625, 0.125))
+    assert sum(v for k, v in shares.items() if k.startswith("share_")) == pytest.approx(1.0)
+    nothing = disconnected_composition({**totals, "saturation_w_disconnected": 0.0})
+    assert math.isnan(nothing["share_cap"])

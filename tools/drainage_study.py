@@ -18,7 +18,9 @@ Then, from the points' outputs (diagnostics.csv, profiles/, pictures/):
 - OUT/saturation_profiles.png and pressure_profiles.png: S_w(X1) over slices L_W / 20 and
   the mean pressure +- 1.5 standard deviations over slices L_W / 50 at every snapshot
   (Figs. 6.11, 6.12, 6.14);
-- OUT/coupling_share.png: the share of F^V_wn in the resistance over S_w (Fig. 6.9).
+- OUT/coupling_share.png: the share of F^V_wn in the resistance over S_w (Fig. 6.9);
+- OUT/clusters.png: the reservoir-disconnected wetting phase S_w,D at the last snapshot and
+  the shares of films, caps and pendular clusters in it (Fig. 6.17).
 """
 
 from __future__ import annotations
@@ -32,7 +34,13 @@ from pathlib import Path
 import numpy as np
 
 from dsph import study
-from dsph.analysis.drainage import mean_dispersion_width, read_profiles
+from dsph.analysis.drainage import (
+    COMPOSITION_CLASSES,
+    disconnected_composition,
+    last_cluster_totals,
+    mean_dispersion_width,
+    read_profiles,
+)
 from dsph.io.diagnostics import read_diagnostics
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -51,17 +59,22 @@ def summarise(where: Path, ca: float, m: float) -> dict:
     return {"Ca": ca, "M": m, "stopped_by": summary["stopped_by"],
             "S_w_end": float(d["S_w"][-1]), "a_wn_end": float(d["a_wn"][-1]),
             "F_V_wn_share_end": float(d["F_V_wn_share"][-1]),
-            "L_C_mean": mean_dispersion_width(profiles, s_at), "steps": summary["steps"],
+            "pc_cuc_end": float(d["pc_cuc"][-1]), "pc_res_end": float(d["pc_res"][-1]),
+            "L_C_mean": mean_dispersion_width(profiles, s_at),
+            **disconnected_composition(last_cluster_totals(where)), "steps": summary["steps"],
             "time": summary["time"], "wall_seconds": summary.get("wall_seconds", math.nan)}
 
 
 def table(rows: list[dict]) -> str:
-    lines = ["| Ca | M | stopped by | S_w at the end | a_wn [1/m] | F^V_wn share | L_C [mm] | "
-             "steps | wall time [h] |", "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| Ca | M | stopped by | S_w at the end | a_wn [1/m] | F^V_wn share | "
+             "P_C^cuc / P_C^res [Pa] | L_C [mm] | S_w,D (films / caps / pendular) | steps | "
+             "wall time [h] |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['Ca']:g} | {r['M']:g} | {r['stopped_by']} | {r['S_w_end']:.3f} | "
                      f"{r['a_wn_end']:.4g} | {r['F_V_wn_share_end']:.3f} | "
-                     f"{1e3 * r['L_C_mean']:.3g} | {r['steps']} | "
+                     f"{r['pc_cuc_end']:.4g} / {r['pc_res_end']:.4g} | "
+                     f"{1e3 * r['L_C_mean']:.3g} | {r['S_w_D']:.3f} ({r['share_film']:.2f} / "
+                     f"{r['share_cap']:.2f} / {r['share_pendular']:.2f}) | {r['steps']} | "
                      f"{r['wall_seconds'] / 3600:.2f} |")
     return "\n".join(lines) + "\n"
 
@@ -110,10 +123,36 @@ def plot_all(out: Path, cas: list[float], ms: list[float]) -> None:
             axes["coupling_share"].set_ylabel("|F^V_wn| / (|F^V_wn| + |F^V_fs|)", fontsize=7)
             axes["coupling_share"].invert_xaxis()
             _profiles(axes["saturation_profiles"], axes["pressure_profiles"], where)
+    _composition(plt, out, cas, ms)
     for name, (fig, _) in figs.items():
         fig.tight_layout()
         fig.savefig(out / f"{name}.png", dpi=110)
         plt.close(fig)
+
+
+def _composition(plt, out: Path, cas: list[float], ms: list[float]) -> None:
+    """Stacked shares of the disconnected wetting phase per point, S_w,D on top (Fig. 6.17)."""
+    points = [(ca, m) for ca in cas for m in ms
+              if (point_dir(out, ca, m) / "clusters").is_dir()]
+    if not points:
+        return
+    fig, ax = plt.subplots(figsize=(1.2 * len(points) + 2.0, 3.0))
+    shares = [disconnected_composition(last_cluster_totals(point_dir(out, ca, m)))
+              for ca, m in points]
+    bottom = np.zeros(len(points))
+    for name in COMPOSITION_CLASSES:
+        height = np.nan_to_num([s[f"share_{name}"] for s in shares])
+        ax.bar(range(len(points)), height, bottom=bottom, label=name)
+        bottom += height
+    for k, s in enumerate(shares):
+        ax.text(k, 1.02, f"S_w,D {s['S_w_D']:.3f}", ha="center", fontsize=7)
+    ax.set_xticks(range(len(points)), [f"Ca {ca:g}\nM {m:g}" for ca, m in points], fontsize=7)
+    ax.set_ylabel("share of S_w,D", fontsize=7)
+    ax.set_ylim(0.0, 1.12)
+    ax.legend(fontsize=6, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(out / "clusters.png", dpi=110)
+    plt.close(fig)
 
 
 def _profiles(ax_s, ax_p, where: Path) -> None:

@@ -5,6 +5,7 @@ and is not measured here).
 
     .venv/bin/python tools/throat_statistics.py                  # presets A, B, C
     .venv/bin/python tools/throat_statistics.py B                # one preset
+    .venv/bin/python tools/throat_statistics.py C15              # a reduced sample
     .venv/bin/python tools/throat_statistics.py my_packing.npz   # a packing file
     .venv/bin/python tools/throat_statistics.py --write          # + the doc's table and PNG
     .venv/bin/python tools/throat_statistics.py --scan 30        # seeds 0..29 of each preset
@@ -31,7 +32,7 @@ import numpy as np
 
 from dsph.analysis.references import THESIS_TABLE_6_1
 from dsph.analysis.throats import PackingStatistics, packing_statistics
-from dsph.geometry.fibres import DRAINAGE, drainage_sample
+from dsph.geometry.fibres import DRAINAGE, DRAINAGE_REDUCED, drainage_sample
 from dsph.geometry.packing import GrainPacking, load_packing, save_packing
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -43,12 +44,13 @@ TOLERANCE = 0.10  # the issue's acceptance: Table 6.1 within 10 %
 
 
 def load_sample(name: str) -> GrainPacking:
-    """A preset name (A, B, C) or the path of a packing file."""
-    if name in DRAINAGE:
+    """A preset name (A, B, C, or a reduced sample: C30, C15) or the path of a packing file."""
+    presets = {**DRAINAGE, **DRAINAGE_REDUCED}
+    if name in presets:
         return drainage_sample(name)
     path = Path(name)
     if not path.exists():
-        raise SystemExit(f"{name}: neither a preset ({', '.join(DRAINAGE)}) nor a packing "
+        raise SystemExit(f"{name}: neither a preset ({', '.join(presets)}) nor a packing "
                          f"file; give one of the two")
     return load_packing(path)
 

@@ -13,10 +13,15 @@ only the runs that touch the inlet and the outlet keeps a saturated slice trappe
 from being taken for the upper asymptote, and the saturated slices downstream of a run
 stopped before breakthrough for the lower one. Its time average is taken over
 0.3 < S_w(t) < 0.7, while the zone lies wholly inside the sample.
+
+Also the composition of the reservoir-disconnected wetting phase (Fig. 6.17): the shares
+S^F / S_w,D, S^C / S_w,D, S^P / S_w,D of films, caps and pendular clusters (6.6), (6.7), from
+a snapshot's cluster totals.
 """
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -93,3 +98,26 @@ def mean_dispersion_width(profiles: Profiles, sample_saturation: np.ndarray,
     if not inside.any():
         return math.nan
     return float(np.mean(widths[inside]))
+
+
+COMPOSITION_CLASSES = ("film", "cap", "pendular", "unresolved", "spanning")
+
+
+def disconnected_composition(totals: dict[str, float]) -> dict[str, float]:
+    """S_w,D and each class' share of it (Fig. 6.17) from a snapshot's cluster totals
+    (`clusters/totals_*.json`); the shares are NaN when nothing is disconnected."""
+    disconnected = float(totals["saturation_w_disconnected"])
+    out = {"S_w_D": disconnected}
+    for name in COMPOSITION_CLASSES:
+        share = float(totals[f"saturation_{name}"]) / disconnected if disconnected > 0 else math.nan
+        out[f"share_{name}"] = share
+    return out
+
+
+def last_cluster_totals(outdir: Path) -> dict[str, float]:
+    """The cluster totals of a run's last snapshot (at breakthrough when it broke through)."""
+    files = sorted((outdir / "clusters").glob("totals_*.json"))
+    if not files:
+        raise FileNotFoundError(f"{outdir / 'clusters'}: no totals_*.json; the run wrote no "
+                                "snapshot with the cluster analysis")
+    return json.loads(files[-1].read_text())["totals"]
