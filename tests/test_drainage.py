@@ -288,3 +288,26 @@ def test_disconnected_composition_is_each_class_share_of_s_w_d():
     assert sum(v for k, v in shares.items() if k.startswith("share_")) == pytest.approx(1.0)
     nothing = disconnected_composition({**totals, "saturation_w_disconnected": 0.0})
     assert math.isnan(nothing["share_cap"])
+
+
+def test_fluid_past_a_ghost_shell_stops_the_run_with_the_remedy():
+    """A fluid particle inside a grain is counted and its depth reported; past the ghost
+    shell (the grain's empty interior) the next step stops the run, naming the remedy."""
+    from dsph.numerics import SimulationError
+
+    case, sim = setup(MPI.COMM_SELF, small())
+    row = case.diagnostics(sim)
+    assert (row["fluid_in_solid"], row["solid_depth"]) == (0.0, 0.0)
+    case.on_step(sim)  # nothing to stop
+    P = sim.particles
+    k = np.flatnonzero(P.kind == FLUID)[0]
+    centre, radius = np.array([2.2e-3, 2.2e-3]), 0.65e-3  # the second grain of small()
+    P.x[k] = centre + [radius - 2.0 * case.dx, 0.0]  # 2 dx in: inside the shell, a warning
+    row = case.diagnostics(sim)
+    assert row["fluid_in_solid"] == 1.0
+    assert row["solid_depth"] == pytest.approx(2.0, rel=1e-9)
+    case.on_step(sim)
+    P.x[k] = centre + [radius - case.shell - case.dx, 0.0]
+    case.diagnostics(sim)
+    with pytest.raises(SimulationError, match="pressure_density_variation"):
+        case.on_step(sim)

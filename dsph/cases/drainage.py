@@ -57,6 +57,7 @@ from dsph.geometry.lattice import lattice_in_slab
 from dsph.geometry.microstructure import GeometryError
 from dsph.geometry.packing import GrainPacking, load_packing
 from dsph.io.clusters import write_cluster_csv, write_cluster_json
+from dsph.numerics import SimulationError
 from dsph.parallel import reductions
 from dsph.particles import FLUID, WALL
 from dsph.schema import ConfigError, Derived, Key, at_least, positive
@@ -307,6 +308,7 @@ class Drainage(Case):
             log.info("drainage: L_W = %g m is rounded to %d spacings, %g m", sample[0],
                      self.cols, self.L_W)
         self.shell = self.support * cfg["sph"]["h_over_dx"] * dx
+        self._into_solid, self._warned_depth = "", False
         self.piston_cols = self.wall_layers()
         self.n_res_cols = max(1, round(p["n_reservoir"] * self.cols))
         self.w_res_cols = max(1, round(p["w_reservoir"] * self.cols))
@@ -491,11 +493,36 @@ class Drainage(Case):
 
     def diagnostics(self, sim) -> dict[str, float]:
         P = sim.particles
-        n = (P.kind == FLUID) & (P.phase == N)
-        front = float(reductions.max_over_ranks(sim.comm, np.array(
-            [P.x[n, 0].max(initial=-math.inf)]))[0])
+        fluid = P.kind == FLUID
+        n = fluid & (P.phase == N)
+        inside = -self.solid_distance(P.x[fluid])  # > 0: into the solid
+        front, depth = reductions.max_over_ranks(sim.comm, np.array(
+            [P.x[n, 0].max(initial=-math.inf), inside.max(initial=0.0)]))
+        count = reductions.sum_over_ranks(sim.comm, float(np.sum(inside > 0.0)))
+        self._check_solid_depth(sim, float(depth))
         up, down = self.pistons(sim.time)
-        return {"piston_upstream": up, "piston_downstream": down, "n_front": front}
+        return {"piston_upstream": up, "piston_downstream": down, "n_front": float(front),
+                "fluid_in_solid": count, "solid_depth": max(float(depth), 0.0) / self.dx}
+
+    def _check_solid_depth(self, sim, depth: float) -> None:
+        """Fluid pressed into a solid's ghost shell says the sound speed is too low for the
+        run's pressures; past the shell a particle reaches the solid's empty interior, where
+        nothing holds it: warn at one dx, stop (at the next step) beyond the shell."""
+        if depth > self.shell:
+            self._into_solid = (
+                f"t = {sim.time:.5g} s: a fluid particle is {depth / self.dx:.3g} dx inside the "
+                f"solid, past its ghost shell ({self.shell / self.dx:.3g} dx); the pressures "
+                "exceed what the sound speed holds: raise it ([sph] pressure_density_variation "
+                "lower, or [drainage] permeability nearer the sample's k_I)")
+        elif depth > self.dx and not self._warned_depth and sim.rank == 0:
+            self._warned_depth = True
+            log.warning("drainage: t = %.5g s: fluid %.3g dx inside the solid (the ghost shell "
+                        "is %.3g dx); see the solid_depth column", sim.time, depth / self.dx,
+                        self.shell / self.dx)
+
+    def on_step(self, sim) -> None:
+        if self._into_solid:
+            raise SimulationError(self._into_solid)
 
     def two_phase_diagnostics(self, sim, sums: dict[str, Any]) -> dict[str, float]:
         m = two_phase.regional_measures(sim.comm, sums, self.regions(sums["position"],
