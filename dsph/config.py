@@ -265,7 +265,7 @@ def _check_cross_keys(data: dict[str, dict[str, Any]], source: str) -> None:
         raise ConfigError(f"{_where(source, 'parallel', 'axis')}: must be below dim = {dim}, "
                           f"got {data['parallel']['axis']}")
     _check_phases(data, source)
-    _check_scheme(data["sph"], source)
+    _check_scheme(data["sph"], source, two_phase=data["non_wetting"]["density"] is not None)
     spec = kernel_spec(data["sph"]["kernel"])
     if data["sph"]["h_over_dx"] is None:
         data["sph"]["h_over_dx"] = spec.h_over_dx
@@ -281,18 +281,19 @@ def _check_cross_keys(data: dict[str, dict[str, Any]], source: str) -> None:
 SCHEME_PRESSURES = {"thesis": (0.1, 0.0), "transport": (0.0, 5.0)}
 
 
-def _check_scheme(sph: dict[str, Any], source: str) -> None:
+def _check_scheme(sph: dict[str, Any], source: str, two_phase: bool) -> None:
     p0, p_b = SCHEME_PRESSURES[sph["scheme"]]
     if sph["background_pressure"] is None:
         sph["background_pressure"] = p0
-    elif sph["scheme"] == "transport" and sph["background_pressure"] != 0.0:
+    elif sph["scheme"] == "transport" and sph["background_pressure"] != 0.0 and not two_phase:
         # a constant pressure in (3.55) pushes on every disordered pair: it dissipates
-        # (docs/validation/taylor_green.md) and adds drag growing with Re (porous_media.md)
+        # (docs/validation/taylor_green.md) and adds drag growing with Re (porous_media.md);
+        # interfaces need one against their tension (docs/two_phase.md)
         raise ConfigError(f"{_where(source, 'sph', 'background_pressure')}: "
                           f"{sph['background_pressure']:g} puts a background pressure into the "
                           f"momentum balance, which the transport scheme keeps out of it; remove "
-                          f"the key (its background is [sph] transport_pressure), or use scheme "
-                          f"= \"thesis\"")
+                          f"the key (its background is [sph] transport_pressure; two-phase runs "
+                          f"may keep one), or use scheme = \"thesis\"")
     if sph["transport_pressure"] is None:
         sph["transport_pressure"] = p_b
     elif sph["scheme"] == "transport" and sph["transport_pressure"] == 0.0:

@@ -50,6 +50,10 @@ def test_the_scheme_sets_pressure_defaults_and_refuses_transport_without_p_b_or_
         r"momentum balance, which the transport scheme keeps out",
         overrides=['sph.scheme="transport"', "sph.background_pressure=0.01"])
     bad(base(), "scheme", overrides=['sph.scheme="adami"'])
+    # interfaces need a background pressure against their tension: two-phase runs may keep one
+    two = resolve(tomllib.loads((ROOT / "runs/droplet.toml").read_text()),
+                  overrides=['sph.scheme="transport"', "sph.background_pressure=0.5"])["sph"]
+    assert (two["background_pressure"], two["transport_pressure"]) == (0.5, 5.0)
 
 
 def test_misspelled_key_names_key_and_suggests():

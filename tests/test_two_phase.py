@@ -339,19 +339,20 @@ def test_difference_form_leaves_the_bulk_of_a_shaken_droplet_without_interfacial
     assert np.abs(printed[bulk_n]).max() > 1e-4 * scale
 
 
-@pytest.mark.parametrize(("scheme", "warned"), [("transport", True), ("thesis", False)])
-def test_two_phase_runs_with_the_transport_scheme_are_warned_about_their_interfaces(
-        caplog, scheme, warned):
-    # measured (docs/limitations.md): the R/dx = 8 droplet's spurious currents are 0.044 m/s
-    # with the transport scheme, 8e-5 m/s with the thesis' p_0 = 0.5
+@pytest.mark.parametrize(("scheme", "p0", "warned"), [("transport", 0.0, True),
+                                                      ("transport", 0.5, False),
+                                                      ("thesis", 0.5, False)])
+def test_two_phase_runs_without_a_background_pressure_are_warned_about_their_interfaces(
+        caplog, scheme, p0, warned):
+    # measured (docs/two_phase.md): the R/dx = 8 droplet's spurious currents are 0.044 m/s
+    # with the transport scheme and no p_0, 7e-4 m/s with p_0 = 0.5 (and p_b = 1), as the
+    # thesis' scheme with p_0 = 0.5
     from dsph.run.build import setup, warn_tensile
 
-    sets = ["droplet.resolution=8", f'sph.scheme="{scheme}"']
-    if scheme == "transport":
-        sets.append("sph.background_pressure=0.0")
+    sets = ["droplet.resolution=8", f'sph.scheme="{scheme}"', f"sph.background_pressure={p0}"]
     cfg = load(ROOT / "runs/droplet.toml", sets)
     case, sim = setup(MPI.COMM_SELF, cfg)
     with caplog.at_level("WARNING"):
         warn_tensile(cfg, sim.num, case)
-    assert ('scheme = "transport" with interfacial tension' in caplog.text) == warned
-    assert "below 4 sigma" not in caplog.text
+    assert ("below 4 sigma" in caplog.text) == warned
+    assert ("transport_pressure = 1" in caplog.text) == warned

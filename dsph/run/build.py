@@ -319,18 +319,14 @@ def warn_tensile(cfg: Config, num: Numerics, case: Case) -> None:
     """The interfacial stress (3.61) is a tension of about sigma / (k h) along an interface;
     a background pressure p_0 below a few times that lets it pull the particles there into
     clumps (tensile instability), which drives spurious currents (docs/validation/droplet.md).
-    The transport scheme has no p_0 to raise, so it gets its own warning instead."""
+    The transport scheme keeps p_0 out of the momentum balance unless the case gives one."""
     if num.tension is None:
-        return
-    if cfg["sph"]["scheme"] == "transport":
-        log.warning("[sph] scheme = \"transport\" with interfacial tension: no background "
-                    "pressure holds the interfaces against their tension; a droplet at R/dx = "
-                    "8 keeps spurious currents 500 times the thesis' scheme's "
-                    "(docs/limitations.md). Use scheme = \"thesis\" for two-phase runs")
         return
     stress = float(num.tension.max()) / num.cutoff
     if num.p0 < 4.0 * stress:
         need = 4.0 * stress / derived_numbers(cfg, case)["rho_c2"]
+        transport = (" (with scheme = \"transport\" also transport_pressure = 1: "
+                     "docs/two_phase.md)" if cfg["sph"]["scheme"] == "transport" else "")
         log.warning("[sph] background_pressure: p_0 = %.3g Pa is below 4 sigma / (k h) = %.3g "
                     "Pa; interfaces may clump and drive spurious currents. Use "
-                    "background_pressure >= %.2g", num.p0, 4.0 * stress, need)
+                    "background_pressure >= %.2g%s", num.p0, 4.0 * stress, need, transport)
