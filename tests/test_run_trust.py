@@ -202,9 +202,27 @@ def test_check_prints_particles_steps_memory_and_time(short):
     assert int(cost["steps"].replace(",", "")) == math.ceil(70.0 / dt - 1e-9)
     memory = est.BYTES_PER_PROCESS + n * est.BYTES_PER_PARTICLE["2d"]
     assert cost["memory"].startswith(f"about {memory / 1e6:.3g} MB on 1 rank(s)")
-    seconds = n * math.ceil(70.0 / dt - 1e-9) / est.STEPS_PER_SECOND_PER_CORE["2d"]
+    rate = est.STEPS_PER_SECOND_PER_CORE["2d"]["kick_drift_kick"]  # the case file's
+    seconds = n * math.ceil(70.0 / dt - 1e-9) / rate
     assert cost["time"].startswith(f"about {seconds:.0f} s on 1 core(s)")
-    assert "measured with tools/bench.py" in cost["memory"]
+    assert "with kick_drift_kick" in cost["time"]
+    assert "measured on a 2-vCPU machine" in cost["memory"]
+
+
+def test_check_times_the_thesis_integrator_at_its_own_rate():
+    from dsph.run import estimate as est
+
+    def seconds(integrator: str) -> float:
+        res = dsph("check", str(POIS), "--set", f'time.integrator="{integrator}"')
+        assert res.returncode == 0, res.stderr
+        line = re.search(r"^# time: about (\d+) s on 1 core\(s\) \(([0-9.e+]+) particle-steps",
+                         res.stdout, re.M)
+        assert float(line.group(2)) == float(
+            f"{est.STEPS_PER_SECOND_PER_CORE['2d'][integrator]:.3g}")
+        return float(line.group(1))
+
+    # two force evaluations a step against one (docs/performance.md measures both)
+    assert seconds("predictor_corrector") > 1.3 * seconds("kick_drift_kick")
 
 
 def test_a_case_too_big_for_the_memory_is_refused_before_allocating(tmp_path):

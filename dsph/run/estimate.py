@@ -18,16 +18,19 @@ from mpi4py import MPI
 from dsph.cases import Case
 from dsph.config import Config
 
-# Peak memory = BYTES_PER_PROCESS + N x the slope per particle, and the step rates, measured
-# with tools/bench.py's cases (docs/performance.md, "What dsph check estimates from").
+# Peak memory = BYTES_PER_PROCESS + N x the slope per particle (tools/bench.py's cases), and
+# the step rates by case kind and integrator, of validation runs on a 2-vCPU machine
+# (docs/performance.md, "What dsph check estimates from").
 BYTES_PER_PARTICLE = {"2d": 700.0, "3d": 1700.0, "2d-two-phase": 800.0,
                       "3d-two-phase": 2000.0}
 BYTES_PER_PROCESS = 300e6
-# 3D two-phase: the 8-sphere drainage run (docs/validation/drainage_3d.md), 1.9e5
-# particle-steps/s on two ranks that shared the 2 cores with another two-rank run
-STEPS_PER_SECOND_PER_CORE = {"2d": 6.0e5, "3d": 4.4e4, "2d-two-phase": 1.2e5,
-                             "3d-two-phase": 9.5e4}
-FIGURES_FROM = "measured with tools/bench.py's cases on a 2-vCPU machine, 1 rank"
+STEPS_PER_SECOND_PER_CORE = {
+    "2d": {"predictor_corrector": 4.2e5, "kick_drift_kick": 7.6e5},
+    "3d": {"predictor_corrector": 9.0e4, "kick_drift_kick": 1.25e5},
+    "2d-two-phase": {"predictor_corrector": 3.5e5, "kick_drift_kick": 6.5e5},
+    "3d-two-phase": {"predictor_corrector": 5.9e4, "kick_drift_kick": 9.5e4},
+}
+FIGURES_FROM = "measured on a 2-vCPU machine, docs/performance.md"
 
 COUNT_LIMIT = 100_000_000  # lattice sites beyond which particles are not counted one by one
 SITES_PER_SLAB = 2_000_000  # counting builds the case in slabs of at most this many sites
@@ -44,6 +47,11 @@ class Cost:
     steps: int
     kind: str  # which measured figures apply (a key of BYTES_PER_PARTICLE)
     ranks: int
+    integrator: str  # [time] integrator: one or two force evaluations a step
+
+    @property
+    def rate_per_core(self) -> float:
+        return STEPS_PER_SECOND_PER_CORE[self.kind][self.integrator]
 
     @property
     def bytes(self) -> float:
@@ -51,8 +59,7 @@ class Cost:
 
     @property
     def seconds(self) -> float:
-        rate = STEPS_PER_SECOND_PER_CORE[self.kind] * self.ranks
-        return self.particles * self.steps / rate
+        return self.particles * self.steps / (self.rate_per_core * self.ranks)
 
     def lines(self) -> list[str]:
         about = "" if self.counted else "at most "
@@ -64,7 +71,7 @@ class Cost:
             f"({BYTES_PER_PARTICLE[self.kind] / 1e3:.1f} kB per particle for a {self.kind} "
             f"case plus {_bytes(BYTES_PER_PROCESS)} per rank; {FIGURES_FROM})",
             f"time: about {_duration(self.seconds)} on {self.ranks} core(s) "
-            f"({STEPS_PER_SECOND_PER_CORE[self.kind]:.3g} particle-steps/s per core; "
+            f"({self.rate_per_core:.3g} particle-steps/s per core with {self.integrator}; "
             f"{FIGURES_FROM}; more ranks do not scale perfectly)"]
 
 
@@ -101,7 +108,8 @@ def count_particles(case: Case, axis: int) -> tuple[int, bool]:
 
 def estimate_cost(cfg: Config, case: Case, steps: int, ranks: int) -> Cost:
     n, counted = count_particles(case, cfg["parallel"]["axis"])
-    return Cost(particles=n, counted=counted, steps=steps, kind=cost_kind(cfg), ranks=ranks)
+    return Cost(particles=n, counted=counted, steps=steps, kind=cost_kind(cfg), ranks=ranks,
+                integrator=cfg["time"]["integrator"])
 
 
 def available_bytes() -> float | None:
