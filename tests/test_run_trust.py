@@ -225,6 +225,15 @@ def test_check_times_the_thesis_integrator_at_its_own_rate():
     assert seconds("predictor_corrector") > 1.3 * seconds("kick_drift_kick")
 
 
+def test_every_case_kind_has_a_rate_for_every_integrator():
+    from dsph.integrators import INTEGRATORS
+    from dsph.run import estimate as est
+
+    assert set(est.STEPS_PER_SECOND_PER_CORE) == set(est.BYTES_PER_PARTICLE)
+    for kind, rates in est.STEPS_PER_SECOND_PER_CORE.items():
+        assert set(rates) == set(INTEGRATORS), kind
+
+
 def test_a_case_too_big_for_the_memory_is_refused_before_allocating(tmp_path):
     res = dsph("check", str(POIS), "--set", "poiseuille.resolution=100000000")
     assert res.returncode == 0 and "particles: at most 1,200,000,096" in res.stdout
