@@ -188,6 +188,7 @@ class KickDriftKick(Integrator):
         else:
             now = sim.current_fields()
             a0, du0 = now.acc, self._shift(P, sim, now)
+            del now  # its pair state would be held through the step's evaluation
             sim.prepare_lists()  # lets go of the cached fields
         x0, u0 = P.x, P.u
         u_half = u0 + 0.5 * dt * a0

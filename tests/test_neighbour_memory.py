@@ -3,6 +3,8 @@ entries the build found, never two sets of lists alive at once, no fields held p
 reader. None of it may change a result: the int32 lists and the forces computed from them equal
 the int64 ones bit for bit."""
 
+import weakref
+
 import numpy as np
 import pytest
 from mpi4py import MPI
@@ -95,3 +97,27 @@ def test_a_step_lets_go_of_the_fields_it_no_longer_reads(sim):
     sim.advance()
     assert sim.last_evaluation.pair_state is None
     assert sim.current_fields().pair_state is not None  # measures still read it
+
+
+def test_the_first_kick_drift_kick_step_lets_go_of_the_start_fields():
+    """Without carried accelerations the step evaluates at its start; that evaluation's pair
+    state must be gone before the step's own evaluation allocates another."""
+    cfg = channel()
+    cfg["time"]["integrator"] = "kick_drift_kick"
+    _, s = setup(MPI.COMM_SELF, cfg)
+    held = []
+    current, evaluate = s.current_fields, s.evaluate
+
+    def recording_current():
+        fields = current()
+        held.append(weakref.ref(fields.pair_state))
+        return fields
+
+    def checking_evaluate(*args, **kwargs):
+        later.append(all(ref() is None for ref in held))  # empty: the start's own evaluation
+        return evaluate(*args, **kwargs)
+
+    later = []
+    s.current_fields, s.evaluate = recording_current, checking_evaluate
+    s.advance()
+    assert len(held) == 1 and later == [True, True]
