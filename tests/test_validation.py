@@ -169,3 +169,23 @@ def test_snapshots_follow_the_contract_and_xdmf_points_at_them(poiseuille):
         file, path = ref.split(":")
         with h5py.File(out / file, "r") as f:
             assert path.lstrip("/") in f
+
+
+def test_cavity_centrelines_do_not_depend_on_a_reorder_at_sampling():
+    """The first state_fields() of a state may rebuild the lists and store the particles in
+    cell order; the centreline samples must be taken from the particles as they are then."""
+    from dsph.run import setup
+
+    cfg = load(ROOT / "runs" / "cavity.toml", ["cavity.resolution=20"])
+    case, sim = setup(MPI.COMM_SELF, cfg)
+    for _ in range(3):
+        sim.advance()
+    coords = np.array([0.2, 0.5, 0.9])
+    sim.particles.reorder(np.random.default_rng(1).permutation(sim.particles.n))
+    sim.rebuild_provisional(sim.particles.x)  # lists of this order; rebuilt properly next
+    sim.ownership.sorted_at = -10**6  # so that the rebuild stores the particles in cell order
+    first = case.sample_centrelines(sim, coords)
+    again = case.sample_centrelines(sim, coords)
+    assert np.all(np.isfinite(first[0])) and np.any(first[0] != 0.0)
+    for a, b in zip(first, again, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-15)

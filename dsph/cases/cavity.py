@@ -107,9 +107,9 @@ class Cavity(Case):
     # ------------------------------------------------------------------ validation
     def sample_centrelines(self, sim, coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """u(x = L/2, y = coords) and v(x = coords, y = L/2), normalised by U_lid."""
+        fields = sim.state_fields()  # first: it may re-home and reorder the particles
         P = sim.particles
         f = P.kind == FLUID
-        fields = sim.state_fields()
         num = sim.num
         c = coords * self.L
         half = np.full_like(c, 0.5 * self.L)
