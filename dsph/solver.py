@@ -90,7 +90,9 @@ class Simulation:
         return self.scheme.evaluate(self.particles, x, u, self.neighbourhood)
 
     def current_fields(self) -> Fields:
-        """Fields at the current state; cached so the next step starts from them."""
+        """Fields at the current state; cached so the next step starts from them. May
+        rebuild the lists and so wrap, migrate or reorder the owned particles: take masks
+        and copies of particle arrays after it, not before."""
         if self._fields_now is None:
             self.prepare_lists()
             self._fields_now = self.evaluate(self.particles.x, self.particles.u)
@@ -98,8 +100,9 @@ class Simulation:
 
     def state_fields(self) -> Fields:
         """Pressure and number density at the current state (what outputs read), from the
-        last evaluation if it was made at these positions, else from current_fields(); their
-        accelerations may be at another velocity, their pair state absent."""
+        last evaluation if it was made at these positions, else from current_fields() (which
+        may reorder the particles: read them after this); their accelerations may be at
+        another velocity, their pair state absent."""
         return self._fields_now or self._end_fields or self.current_fields()
 
     def prepare_lists(self) -> None:
