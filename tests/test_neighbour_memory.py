@@ -105,7 +105,7 @@ def test_the_first_kick_drift_kick_step_lets_go_of_the_start_fields():
     cfg = channel()
     cfg["time"]["integrator"] = "kick_drift_kick"
     _, s = setup(MPI.COMM_SELF, cfg)
-    held = []
+    held, later = [], []
     current, evaluate = s.current_fields, s.evaluate
 
     def recording_current():
@@ -117,7 +117,6 @@ def test_the_first_kick_drift_kick_step_lets_go_of_the_start_fields():
         later.append(all(ref() is None for ref in held))  # empty: the start's own evaluation
         return evaluate(*args, **kwargs)
 
-    later = []
     s.current_fields, s.evaluate = recording_current, checking_evaluate
     s.advance()
     assert len(held) == 1 and later == [True, True]

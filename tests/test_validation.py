@@ -9,7 +9,7 @@ from mpi4py import MPI
 
 from dsph.cases.poiseuille import series_velocity
 from dsph.config import load
-from dsph.run import RunLimits, run
+from dsph.run import RunLimits, run, setup
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -174,8 +174,6 @@ def test_snapshots_follow_the_contract_and_xdmf_points_at_them(poiseuille):
 def test_cavity_centrelines_do_not_depend_on_a_reorder_at_sampling():
     """The first state_fields() of a state may rebuild the lists and store the particles in
     cell order; the centreline samples must be taken from the particles as they are then."""
-    from dsph.run import setup
-
     cfg = load(ROOT / "runs" / "cavity.toml", ["cavity.resolution=20"])
     case, sim = setup(MPI.COMM_SELF, cfg)
     for _ in range(3):
